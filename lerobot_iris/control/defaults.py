@@ -21,4 +21,10 @@ VELOCITY_LIMITS = (0.6, 0.6, 0.6, 0.8, 1.0, 1.0)
 HOLD_AFTER_S = 0.25  # no command for this long -> HOLD (paper: "a 250 ms command timeout")
 PASSIVE_AFTER_S = 5.0  # no command for this long -> PASSIVE (zero torque)
 
+# Damping-only safe state (kp = 0) after a fault and while releasing on disconnect, output side, N·m·s/rad per motor.
+# Sized so that the arm sinks under gravity at under ~1 rad/s instead of dropping: joint2 carries up to ~17 N·m of
+# gravity torque with the arm horizontal, joint3 ~7 N·m; the wrist motors carry little. Kept below kd·dt/I ≈ 1 for the
+# lightest (wrist) motors so a 1 kHz explicit loop (the emulator) stays stable.
+SAFE_DAMPING = (20.0, 20.0, 10.0, 2.0, 2.0, 2.0)
+
 MAX_TEMPERATURE_C = 80.0  # our safe-state threshold, below the motor's own 90 °C over-temperature trip

@@ -48,19 +48,28 @@ class ImpedanceCommandLoop:
         self.mode = ControlMode.PASSIVE
         self._target_motor: np.ndarray | None = None
         self._last_command_time: float | None = None
+        self._forced_hold = False
 
     def set_target(self, q_joint: np.ndarray, now: float) -> None:
         """A new joint-space target (already validated and clipped), stamped with the time it arrived."""
         self._target_motor = joints_to_motors(q_joint)
         self._last_command_time = now
+        self._forced_hold = False
+
+    def hold(self) -> None:
+        """Stop where the setpoint is now and hold it stiff until the next target (e.g. before a disconnect)."""
+        self._forced_hold = True
 
     def release(self) -> None:
         """Forget the target: the watchdog sees 'never commanded' and the loop goes PASSIVE on the next tick."""
         self._target_motor = None
         self._last_command_time = None
+        self._forced_hold = False
 
     def tick(self, now: float, measured_motor: np.ndarray) -> MotorCommand:
         mode = self.watchdog.mode(now, self._last_command_time)
+        if self._forced_hold and mode is ControlMode.ACTIVE:
+            mode = ControlMode.HOLD
         if mode is ControlMode.ACTIVE:
             if self.mode is ControlMode.PASSIVE or self.shaper.setpoint is None:
                 self.shaper.reset(measured_motor)

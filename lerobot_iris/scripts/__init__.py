@@ -1,0 +1,1 @@
+"""The project's own command-line tools (each module has a ``main()``)."""
