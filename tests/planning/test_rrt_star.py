@@ -36,6 +36,17 @@ def test_clearance_to_a_box_and_the_floor(kin):
     assert checker.valid(batch).shape == (5,)
 
 
+def test_a_turned_box_is_checked_in_its_own_frame(kin):
+    q = np.zeros(6)
+    camera = kin.position(q, "camera")
+    # A thin slab 20 cm beside the upright arm's camera: far along x unturned, reaching it when turned 90°.
+    slab = dict(center=(camera[0] + 0.2, camera[1], camera[2]), half_size=(0.01, 0.5, 0.01))
+    far = ArmCollisionChecker(kin, [Box(**slab)], floor_z=-10)
+    turned = ArmCollisionChecker(kin, [Box(**slab, yaw=np.pi / 2)], floor_z=-10)
+    assert far.clearance(q) == pytest.approx(0.19)  # the camera is the closest check point: 20 cm minus the 1 cm skin
+    assert turned.clearance(q) < far.clearance(q)
+
+
 def test_rrt_star_goes_around_the_obstacle(kin):
     checker = ArmCollisionChecker(kin, [TABLE, OBSTACLE])
     start, goal = aim(kin, [0.40, 0.32, 0.5]), aim(kin, [0.40, -0.32, 0.5])
