@@ -1,0 +1,1 @@
+"""LeRobot policies for IRIS."""
