@@ -89,8 +89,12 @@ def main() -> int:
 
     link = Path(tempfile.mkdtemp(prefix="iris-bench-")) / "bus"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])}
-    emu = subprocess.Popen([sys.executable, "-m", "lerobot_iris.scripts.emulator", "--link", str(link),
-                            "--plant", args.plant], stdout=subprocess.PIPE, text=True, env=env)
+    emu = subprocess.Popen(
+        [sys.executable, "-m", "lerobot_iris.scripts.emulator", "--link", str(link), "--plant", args.plant],
+        stdout=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
     try:
         if not select.select([emu.stdout], [], [], 60)[0]:
             raise RuntimeError("emulator did not become ready within 60 s")
@@ -115,11 +119,15 @@ def main() -> int:
         paced_key: {**paced, "failed_transactions": paced_fail, "target_hz": args.rate},
     }
     rows = [("free-running", result["free_running"]), (f"paced {args.rate:.0f} Hz", result[paced_key])]
-    print(f"{'run':<14} {'cycles':>7} {'cycles/s':>9} {'p50 ms':>7} {'p99 ms':>7} {'max ms':>7} {'cpu ms/cyc':>10} "
-          f"{'failed':>6}")
+    print(
+        f"{'run':<14} {'cycles':>7} {'cycles/s':>9} {'p50 ms':>7} {'p99 ms':>7} {'max ms':>7} {'cpu ms/cyc':>10} "
+        f"{'failed':>6}"
+    )
     for name, r in rows:
-        print(f"{name:<14} {r['cycles']:>7d} {r['cycles_per_s']:>9.1f} {r['p50_ms']:>7.3f} {r['p99_ms']:>7.3f} "
-              f"{r['max_ms']:>7.3f} {r['driver_cpu_ms_per_cycle']:>10.3f} {r['failed_transactions']:>6d}")
+        print(
+            f"{name:<14} {r['cycles']:>7d} {r['cycles_per_s']:>9.1f} {r['p50_ms']:>7.3f} {r['p99_ms']:>7.3f} "
+            f"{r['max_ms']:>7.3f} {r['driver_cpu_ms_per_cycle']:>10.3f} {r['failed_transactions']:>6d}"
+        )
     if args.out:
         args.out.write_text(json.dumps(result, indent=2) + "\n")
     return 0

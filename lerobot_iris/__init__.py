@@ -6,3 +6,13 @@ torch models are imported where they are used (a robot's ``connect()``, an env's
 """
 
 __version__ = "0.1.0"
+
+# Registration with LeRobot's config registries: --robot.type=iris, --teleop.type=iris_kinesthetic,
+# --robot.cameras='{wrist: {type: iris_pattern}}', --env.type=iris (and its gym ids), --policy.type=act_goal_cvae
+# and --policy.type=vanilla_bc.
+from lerobot_iris.cameras import config_pattern_camera as _camera_config  # noqa: E402, F401
+from lerobot_iris.envs import configs as _env_config  # noqa: E402, F401
+from lerobot_iris.policies.act_goal_cvae import configuration_act_goal_cvae as _policy_config  # noqa: E402, F401
+from lerobot_iris.policies.vanilla_bc import configuration_vanilla_bc as _bc_config  # noqa: E402, F401
+from lerobot_iris.robots.iris import config_iris as _robot_config  # noqa: E402, F401
+from lerobot_iris.teleoperators.iris_kinesthetic import config_iris_kinesthetic as _teleop_config  # noqa: E402, F401

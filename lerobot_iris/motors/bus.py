@@ -222,7 +222,12 @@ class GoM8010Bus:
         return self.command_all([MotorCommand(i, status=MotorStatus.BRAKE) for i in ids])
 
     def broadcast(
-        self, q: float = 0.0, dq: float = 0.0, tau: float = 0.0, kp: float = 0.0, kd: float = 0.0,
+        self,
+        q: float = 0.0,
+        dq: float = 0.0,
+        tau: float = 0.0,
+        kp: float = 0.0,
+        kd: float = 0.0,
         status: MotorStatus = MotorStatus.BRAKE,
     ) -> None:
         """Send one command to id 15: every motor executes it and none replies (spec §1)."""
@@ -242,8 +247,9 @@ class GoM8010Bus:
         if not confirm:
             raise ValueError("encoder calibration needs confirm=True (motor unloaded, bus idle for >= 5 s after)")
         self._check_id(motor_id)
-        frame = encode_command(motor_id, MotorStatus.CALIBRATE, 0.0, 0.0, 0.0, 0.0, 0.0, self.config.crc_init,
-                               allow_calibration=True)
+        frame = encode_command(
+            motor_id, MotorStatus.CALIBRATE, 0.0, 0.0, 0.0, 0.0, 0.0, self.config.crc_init, allow_calibration=True
+        )
         with self._lock:
             ser = self._require_open()
             try:
@@ -303,7 +309,13 @@ class GoM8010Bus:
     def _encode(self, motor_id: int, q: float, dq: float, tau: float, kp: float, kd: float, status: int) -> bytes:
         r = self._r
         return encode_command(
-            motor_id, status, tau * self._inv_r, dq * r, q * r, kp * self._inv_r2, kd * self._inv_r2,
+            motor_id,
+            status,
+            tau * self._inv_r,
+            dq * r,
+            q * r,
+            kp * self._inv_r2,
+            kd * self._inv_r2,
             self.config.crc_init,
         )
 
@@ -341,8 +353,16 @@ class GoM8010Bus:
                 else:
                     c.ok += 1
                 return MotorState(
-                    motor_id, fb.status, fb.q * self._inv_r, fb.dq * self._inv_r, fb.tau * r, fb.temperature,
-                    MotorError(code), fb.force, t_sent, t_recv,
+                    motor_id,
+                    fb.status,
+                    fb.q * self._inv_r,
+                    fb.dq * self._inv_r,
+                    fb.tau * r,
+                    fb.temperature,
+                    MotorError(code),
+                    fb.force,
+                    t_sent,
+                    t_recv,
                 )
         c.failures += 1
         assert error is not None
@@ -388,7 +408,9 @@ class GoM8010Bus:
             c.truncated += 1
             return None, BusTimeoutError(
                 f"motor {motor_id}: truncated reply, expected {FEEDBACK_LENGTH} bytes within {timeout_ms:.1f} ms, "
-                f"got {len(buf)}", motor_id)
+                f"got {len(buf)}",
+                motor_id,
+            )
         if crc_error is not None:
             return None, BusReplyError(f"motor {motor_id}: corrupt reply ({crc_error})", motor_id, crc_error)
         c.timeouts += 1

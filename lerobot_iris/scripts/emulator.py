@@ -27,8 +27,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-pty", action="store_true", help="serve only on --socket")
     p.add_argument("--socket", type=int, metavar="PORT", help="also serve on socket://127.0.0.1:PORT (0 = any)")
     p.add_argument("--plant", choices=("arm", "independent"), default="arm")
-    p.add_argument("--ids", type=lambda s: tuple(int(x) for x in s.split(",")), default=(0, 1, 2, 3, 4, 5),
-                   help="comma-separated motor ids (default 0,1,2,3,4,5)")
+    p.add_argument(
+        "--ids",
+        type=lambda s: tuple(int(x) for x in s.split(",")),
+        default=(0, 1, 2, 3, 4, 5),
+        help="comma-separated motor ids (default 0,1,2,3,4,5)",
+    )
     p.add_argument("--initial-positions", type=_floats, help="joint positions, rad, comma-separated")
     p.add_argument("--encoder-offsets", type=_floats, help="power-up encoder offsets, rotor rad, comma-separated")
     p.add_argument("--temperature", type=float, default=35.0, help="motor temperature, °C")
@@ -45,16 +49,30 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING, stream=sys.stderr,
-                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.WARNING,
+        stream=sys.stderr,
+        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
+    )
     if args.no_pty and args.socket is None:
         print("iris-emulator: --no-pty needs --socket PORT", file=sys.stderr)
         return 2
     config = EmulatorConfig(
-        motor_ids=args.ids, plant=args.plant, initial_positions=args.initial_positions,
-        encoder_offsets=args.encoder_offsets, temperatures=args.temperature, reply_delay_s=args.reply_delay,
-        torque_limit=args.torque_limit, brake_damping=args.brake_damping, crc_init=args.crc_init, echo=args.echo,
-        fault_rate=args.fault_rate, seed=args.seed, pty=not args.no_pty, link=args.link, socket_port=args.socket,
+        motor_ids=args.ids,
+        plant=args.plant,
+        initial_positions=args.initial_positions,
+        encoder_offsets=args.encoder_offsets,
+        temperatures=args.temperature,
+        reply_delay_s=args.reply_delay,
+        torque_limit=args.torque_limit,
+        brake_damping=args.brake_damping,
+        crc_init=args.crc_init,
+        echo=args.echo,
+        fault_rate=args.fault_rate,
+        seed=args.seed,
+        pty=not args.no_pty,
+        link=args.link,
+        socket_port=args.socket,
     )
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):

@@ -136,8 +136,9 @@ def test_faults_in_a_batch_are_reported_per_motor(emulator, bus, kind):
             r2.unwrap()
 
 
-@pytest.mark.parametrize("code", [MotorError.OVER_TEMPERATURE, MotorError.OVER_CURRENT, MotorError.OVER_VOLTAGE,
-                                  MotorError.ENCODER_FAULT])
+@pytest.mark.parametrize(
+    "code", [MotorError.OVER_TEMPERATURE, MotorError.OVER_CURRENT, MotorError.OVER_VOLTAGE, MotorError.ENCODER_FAULT]
+)
 def test_motor_error_codes_raise_motor_fault(emulator, bus, code):
     emulator.set_error(4, code)
     for _ in range(3):
@@ -204,8 +205,10 @@ def test_broadcast_executes_everywhere_without_reply(emulator, bus):
 
 
 def test_echoing_adapter_is_handled():
-    with MotorEmulator(plant="independent", realtime=False, echo=True) as emu, \
-            GoM8010Bus(emu.port, timeout_s=TEST_TIMEOUT_S) as bus:
+    with (
+        MotorEmulator(plant="independent", realtime=False, echo=True) as emu,
+        GoM8010Bus(emu.port, timeout_s=TEST_TIMEOUT_S) as bus,
+    ):
         results = bus.command_all([MotorCommand(i, q=0.1) for i in range(6)])
         assert all(r.ok for r in results)
         assert [bus.counters(i).echoes for i in range(6)] == [1] * 6

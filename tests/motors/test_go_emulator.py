@@ -72,9 +72,15 @@ def test_torque_is_clamped_at_the_output(emulator, bus):
 
 def test_encoder_offset_is_not_absolute():
     offsets = (100.0, -50.0, 0.0, 3.0, 7.0, -1.5)
-    with MotorEmulator(plant="independent", realtime=False, encoder_offsets=offsets,
-                       initial_positions=(0.1, 0.2, 0.3, 0.4, 0.5, 0.6)) as emu, \
-            GoM8010Bus(emu.port, timeout_s=TEST_TIMEOUT_S) as bus:
+    with (
+        MotorEmulator(
+            plant="independent",
+            realtime=False,
+            encoder_offsets=offsets,
+            initial_positions=(0.1, 0.2, 0.3, 0.4, 0.5, 0.6),
+        ) as emu,
+        GoM8010Bus(emu.port, timeout_s=TEST_TIMEOUT_S) as bus,
+    ):
         for i, r in enumerate(bus.passive_all()):
             assert r.state.q == pytest.approx(0.1 * (i + 1) + offsets[i] / R, abs=1e-4)
         assert emu.true_joint_positions() == pytest.approx([0.1, 0.2, 0.3, 0.4, 0.5, 0.6])
@@ -86,8 +92,10 @@ def test_encoder_offset_is_not_absolute():
 
 
 def _spin_then_brake(brake_damping: float) -> float:
-    with MotorEmulator(plant="independent", realtime=False, brake_damping=brake_damping) as emu, \
-            GoM8010Bus(emu.port, timeout_s=TEST_TIMEOUT_S) as bus:
+    with (
+        MotorEmulator(plant="independent", realtime=False, brake_damping=brake_damping) as emu,
+        GoM8010Bus(emu.port, timeout_s=TEST_TIMEOUT_S) as bus,
+    ):
         bus.command(0, dq=3.0, kd=2.0)
         emu.advance(1.0)
         v_spin = emu.true_motor_velocities()[0]
@@ -133,8 +141,10 @@ def test_stuck_motor_freezes_and_recovers(emulator, bus):
 
 def test_random_faults_are_seeded():
     def run(seed: int) -> list[bool]:
-        with MotorEmulator(plant="independent", realtime=False, fault_rate=0.3, seed=seed) as emu, \
-                GoM8010Bus(emu.port, timeout_s=TEST_TIMEOUT_S) as bus:
+        with (
+            MotorEmulator(plant="independent", realtime=False, fault_rate=0.3, seed=seed) as emu,
+            GoM8010Bus(emu.port, timeout_s=TEST_TIMEOUT_S) as bus,
+        ):
             return [r.ok for _ in range(5) for r in bus.passive_all()]
 
     a = run(7)
@@ -189,8 +199,13 @@ def test_importing_the_package_is_light():
         "m.MotorCommand(0); import lerobot_iris.motors.emulator; assert 'mujoco' not in sys.modules; "
         "from lerobot_iris.motors import GoM8010Bus, MotorEmulator; print('ok')"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
-                         env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)},
+    )
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "ok"
 
@@ -208,8 +223,10 @@ def _arm_available() -> bool:
 @pytest.mark.skipif(not _arm_available(), reason="mujoco or lerobot_iris.description not available")
 def test_arm_plant_holds_and_moves_through_the_bus():
     home = (0.2, -0.3, 0.4, 0.1, 0.3, -0.2)
-    with MotorEmulator(plant="arm", realtime=False, initial_positions=home) as emu, \
-            GoM8010Bus(emu.port, timeout_s=TEST_TIMEOUT_S) as bus:
+    with (
+        MotorEmulator(plant="arm", realtime=False, initial_positions=home) as emu,
+        GoM8010Bus(emu.port, timeout_s=TEST_TIMEOUT_S) as bus,
+    ):
         m0 = [r.state.q for r in bus.passive_all()]
         assert m0 == pytest.approx(emu.true_motor_positions(), abs=1e-3)  # reports are the actuator lengths
         assert m0[:4] == pytest.approx(list(home[:4]), abs=1e-3)  # motors 1-4 drive joints 1-4 directly

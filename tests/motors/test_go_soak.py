@@ -20,8 +20,9 @@ TEMPS = tuple(40.0 + i for i in range(6))
 
 
 def test_soak_no_misattribution_under_random_faults():
-    cfg = EmulatorConfig(plant="independent", realtime=False, encoder_offsets=OFFSETS, temperatures=TEMPS,
-                         fault_rate=0.01, seed=2024)
+    cfg = EmulatorConfig(
+        plant="independent", realtime=False, encoder_offsets=OFFSETS, temperatures=TEMPS, fault_rate=0.01, seed=2024
+    )
     rng = random.Random(5)
     seen_ok = [0] * 6
     errors: dict[str, int] = {}
@@ -41,8 +42,16 @@ def test_soak_no_misattribution_under_random_faults():
                 done += 1
             else:
                 order = rng.sample(range(6), 6)
-                cmds = [MotorCommand(i, q=rng.uniform(-1, 1), kp=rng.uniform(0, 50), kd=rng.uniform(0, 2),
-                                     status=rng.choice((MotorStatus.BRAKE, MotorStatus.FOC))) for i in order]
+                cmds = [
+                    MotorCommand(
+                        i,
+                        q=rng.uniform(-1, 1),
+                        kp=rng.uniform(0, 50),
+                        kd=rng.uniform(0, 2),
+                        status=rng.choice((MotorStatus.BRAKE, MotorStatus.FOC)),
+                    )
+                    for i in order
+                ]
                 results = [(r.motor_id, r.state, r.error) for r in bus.command_all(cmds)]
                 assert [r[0] for r in results] == order
                 done += 6
@@ -52,8 +61,11 @@ def test_soak_no_misattribution_under_random_faults():
                     assert err.motor_id == mid
                     errors[type(err).__name__] = errors.get(type(err).__name__, 0) + 1
                 if state is not None:
-                    if (state.motor_id != mid or state.temperature != TEMPS[mid]
-                            or abs(state.q - OFFSETS[mid] / R) > 0.01):
+                    if (
+                        state.motor_id != mid
+                        or state.temperature != TEMPS[mid]
+                        or abs(state.q - OFFSETS[mid] / R) > 0.01
+                    ):
                         mismatches.append((mid, state))
                     seen_ok[mid] += 1
         assert emu.error is None
@@ -62,7 +74,9 @@ def test_soak_no_misattribution_under_random_faults():
     assert done >= TRANSACTIONS
     assert all(n > TRANSACTIONS // 6 * 0.95 for n in seen_ok), seen_ok
     # Every kind of injected fault was met and counted (1 % of ~50k replies ≈ 80 of each kind).
-    total = {k: sum(getattr(c, k) for c in counters) for k in
-             ("timeouts", "truncated", "crc_errors", "wrong_id", "echoes", "faults", "retries")}
+    total = {
+        k: sum(getattr(c, k) for c in counters)
+        for k in ("timeouts", "truncated", "crc_errors", "wrong_id", "echoes", "faults", "retries")
+    }
     assert all(v > 0 for v in total.values()), total
     assert errors.get("MotorFaultError", 0) > 0

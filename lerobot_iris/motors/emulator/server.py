@@ -98,7 +98,8 @@ class MotorEmulator:
         temps = cfg.temperatures
         self.motors: list[VirtualMotor] = [
             VirtualMotor(
-                mid, i,
+                mid,
+                i,
                 gear_ratio=cfg.gear_ratio,
                 torque_limit=cfg.torque_limit,
                 encoder_offset=cfg.encoder_offsets[i] if cfg.encoder_offsets is not None else 0.0,
@@ -347,4 +348,3 @@ class MotorEmulator:
     def __repr__(self) -> str:
         ports = ", ".join(t.port for t in self.transports) or "not started"
         return f"MotorEmulator({len(self.motors)} motors, plant={type(self.plant).__name__}, {ports})"
-

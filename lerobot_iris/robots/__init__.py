@@ -1,0 +1,1 @@
+"""LeRobot robots of this package: IRIS."""

@@ -1,0 +1,1 @@
+"""LeRobot teleoperators of this package: hand-guided (kinesthetic) teaching of IRIS."""

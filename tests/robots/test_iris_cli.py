@@ -1,0 +1,351 @@
+"""The stock LeRobot CLIs against the emulator, end to end, as a user runs them (no ``--discover_packages_path``).
+
+Every CLI runs in its own process, as installed. The motors are an emulator on a pty: the ``iris-emulator`` CLI for
+calibration, and an in-process emulator (served on a pty symlink) for the rest, so that this test can move the joints
+"by hand" while a demonstration is recorded, and compare the arm's true motion with the dataset on replay.
+
+Chain: calibrate -> teleoperate -> record (kinesthetic, with a camera) -> replay -> train (stock ACT, 2 steps) ->
+rollout. The tests share one LeRobot home and run in file order.
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import ENCODER_OFFSETS, GEAR, CommandRecorder
+
+from lerobot_iris.control import IrisCalibration, motors_to_joints
+from lerobot_iris.motors.emulator import EmulatorConfig, MotorEmulator
+
+pytestmark = pytest.mark.slow
+
+BIN = Path(sys.executable).parent
+REPO = Path(__file__).resolve().parents[2]
+ROBOT_ID = "t"
+REPO_ID = "local/iris_test"
+FPS = 30
+
+
+def _env(home: Path) -> dict[str, str]:
+    return {**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": "egl", "HF_LEROBOT_HOME": str(home), "WANDB_MODE": "off"}
+
+
+def run_cli(name: str, *args: str, home: Path, timeout: float = 240, stdin: str | None = None):
+    proc = subprocess.run(
+        [str(BIN / name), *args],
+        input=stdin,
+        capture_output=True,
+        text=True,
+        env=_env(home),
+        timeout=timeout,
+        cwd=home,
+    )
+    if proc.returncode != 0:
+        pytest.fail(
+            f"{name} exited {proc.returncode}\n--- stdout\n{proc.stdout[-4000:]}\n--- stderr\n{proc.stderr[-6000:]}"
+        )
+    return proc
+
+
+def robot_args(port: str, cameras: str | None = None) -> list[str]:
+    args = ["--robot.type=iris", f"--robot.port={port}", f"--robot.id={ROBOT_ID}"]
+    if cameras:
+        args.append(f"--robot.cameras={cameras}")
+    return args
+
+
+# --------------------------------------------------------------------------------------------- calibrate (CLI emu)
+def test_lerobot_calibrate_against_the_emulator_cli(tmp_path):
+    link = tmp_path / "iris-bus"
+    offsets = ",".join(str(v) for v in ENCODER_OFFSETS)
+    emu = subprocess.Popen(
+        [str(BIN / "iris-emulator"), "--link", str(link), "--plant", "independent", "--encoder-offsets", offsets],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=_env(tmp_path),
+    )
+    try:
+        ready, _, _ = select.select([emu.stdout], [], [], 60)
+        assert ready, f"iris-emulator printed nothing: {emu.stderr.read() if emu.poll() is not None else ''}"
+        assert "iris-emulator ready" in emu.stdout.readline()
+        proc = run_cli("lerobot-calibrate", *robot_args(str(link)), home=tmp_path, stdin="\n")
+        assert "place the arm fully upright" in proc.stdout + proc.stderr
+        path = tmp_path / "calibration" / "robots" / "iris" / f"{ROBOT_ID}.json"
+        calibration = IrisCalibration.load(path)
+        np.testing.assert_allclose(calibration.offsets, np.array(ENCODER_OFFSETS) / GEAR, atol=1e-3)
+    finally:
+        emu.send_signal(signal.SIGTERM)
+        assert emu.wait(timeout=30) == 0
+    assert not link.exists()
+
+
+# ------------------------------------------------------------------------------------ the chain (in-process emu)
+class Session:
+    def __init__(self, root: Path):
+        self.home = root / "home"
+        self.home.mkdir()
+        self.link = str(root / "iris-bus")
+        self.dataset_root = root / "dataset"
+        self.video = root / "wrist.avi"
+        self.train_dir = root / "train"
+        self.emu = MotorEmulator(EmulatorConfig(plant="independent", encoder_offsets=ENCODER_OFFSETS, link=self.link))
+        self.emu.start()
+        self.rec = CommandRecorder(self.emu)
+        # Homed at the emulator's zero pose, as lerobot-calibrate would (tested above).
+        raw_home = np.array(ENCODER_OFFSETS) / GEAR
+        self.calibration = IrisCalibration.from_home_reading(raw_home, GEAR)
+        self.calibration.save(self.home / "calibration" / "robots" / "iris" / f"{ROBOT_ID}.json")
+        _write_video(self.video)
+        self.cameras = (
+            f"{{wrist: {{type: iris_pattern, video_path: {self.video}, width: 640, height: 480, fps: {FPS}}}}}"
+        )
+
+    def joints(self) -> np.ndarray:
+        return motors_to_joints(np.array(self.emu.true_motor_positions()))
+
+    def set_joints(self, q) -> None:
+        from lerobot_iris.control import joints_to_motors
+
+        self.emu.set_joint_positions(joints_to_motors(np.asarray(q, dtype=float)))
+
+
+def _write_video(path: Path, frames: int = 45) -> None:
+    """An MJPG .avi the camera loops: a bright square that moves across a dark frame."""
+    import cv2
+
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), FPS, (640, 480))
+    for i in range(frames):
+        frame = np.full((480, 640, 3), 30, np.uint8)
+        x = 40 + i * 12
+        frame[200:280, x : x + 80] = (40, 200, 255)
+        writer.write(frame)
+    writer.release()
+    assert path.stat().st_size > 0
+
+
+# The demonstrator's hand: a slow sway (peak 0.28 rad/s, below the ramp limits, so the arm can replay it).
+AMPLITUDE = np.array([0.30, 0.20, -0.25, 0.30, 0.20, -0.30])
+PERIOD_S = 6.0
+
+
+def demonstration(t: float) -> np.ndarray:
+    return AMPLITUDE * np.sin(2 * np.pi * t / PERIOD_S)
+
+
+class Hand(threading.Thread):
+    """Moves the emulator's joints along :func:`demonstration` at 100 Hz, as a hand guiding the limp arm."""
+
+    def __init__(self, session: Session):
+        super().__init__(daemon=True)
+        self.session, self.stop = session, threading.Event()
+
+    def run(self):
+        t0 = time.perf_counter()
+        while not self.stop.wait(0.01):
+            self.session.set_joints(demonstration(time.perf_counter() - t0))
+
+
+class Sampler(threading.Thread):
+    """Records the emulator's true joint positions at 200 Hz."""
+
+    def __init__(self, session: Session):
+        super().__init__(daemon=True)
+        self.session, self.stop, self.samples = session, threading.Event(), []
+
+    def run(self):
+        while not self.stop.wait(0.005):
+            self.samples.append((time.perf_counter(), self.session.joints()))
+
+
+@pytest.fixture(scope="module")
+def session(tmp_path_factory):
+    s = Session(tmp_path_factory.mktemp("iris-cli"))
+    yield s
+    s.emu.stop()
+    assert s.emu.error is None
+
+
+def test_lerobot_teleoperate_kinesthetic(session):
+    hand = Hand(session)
+    t0 = time.perf_counter()
+    hand.start()
+    try:
+        run_cli(
+            "lerobot-teleoperate",
+            *robot_args(session.link),
+            "--teleop.type=iris_kinesthetic",
+            f"--teleop.port={session.link}",
+            "--teleop_time_s=2",
+            f"--fps={FPS}",
+            "--display_data=false",
+            home=session.home,
+        )
+    finally:
+        hand.stop.set()
+        hand.join()
+    cycles = session.rec.since(t0)
+    assert len(cycles) > 200, "the robot's control thread did not run"
+    # Hand-guided throughout: the arm was never driven, and was left passive.
+    assert not any(c.stiff for c in cycles)
+    assert not np.any(cycles[-1].kp_rotor) and not np.any(cycles[-1].kd_rotor)
+
+
+def test_lerobot_record_kinesthetic_with_a_camera(session):
+    hand = Hand(session)
+    hand.start()
+    try:
+        run_cli(
+            "lerobot-record",
+            *robot_args(session.link, session.cameras),
+            "--teleop.type=iris_kinesthetic",
+            f"--teleop.port={session.link}",
+            f"--dataset.repo_id={REPO_ID}",
+            f"--dataset.root={session.dataset_root}",
+            "--dataset.num_episodes=1",
+            "--dataset.episode_time_s=4",
+            "--dataset.reset_time_s=0",
+            f"--dataset.fps={FPS}",
+            "--dataset.push_to_hub=false",
+            "--dataset.video=false",
+            "--dataset.single_task=push in",
+            "--display_data=false",
+            "--play_sounds=false",
+            home=session.home,
+        )
+    finally:
+        hand.stop.set()
+        hand.join()
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    ds = LeRobotDataset(REPO_ID, root=session.dataset_root)
+    assert ds.meta.total_episodes == 1 and 90 <= ds.num_frames <= 125, ds.num_frames
+    assert ds.features["action"]["names"] == [f"joint{i}.pos" for i in range(1, 7)]
+    assert ds.features["observation.state"]["shape"] == (12,)
+    assert ds.features["observation.state"]["names"][6] == "joint1.vel"
+    assert tuple(ds.features["observation.images.wrist"]["shape"]) == (224, 224, 3)
+    frame = ds[10]
+    assert frame["observation.images.wrist"].shape == (3, 224, 224) and frame["task"] == "push in"
+    actions = np.stack([ds[i]["action"].numpy() for i in range(ds.num_frames)])
+    states = np.stack([ds[i]["observation.state"].numpy()[:6] for i in range(ds.num_frames)])
+    # The action is the taught path: within the hand's sway, and it moved on every joint.
+    assert np.all(np.abs(actions) <= np.abs(AMPLITUDE) + 0.01)
+    assert np.all(np.ptp(actions, axis=0) > 0.5 * np.abs(AMPLITUDE))
+    np.testing.assert_allclose(actions, states, atol=0.03)  # measured joints, read twice in one loop iteration
+    session.recorded = actions
+
+
+def test_lerobot_replay_follows_the_recorded_joints(session):
+    actions = getattr(session, "recorded", None)
+    if actions is None:
+        pytest.skip("needs the recording of the previous test")
+    session.set_joints(actions[0])  # the operator puts the arm where the take starts
+    sampler = Sampler(session)
+    t0 = time.perf_counter()
+    sampler.start()
+    try:
+        run_cli(
+            "lerobot-replay",
+            *robot_args(session.link),
+            f"--dataset.repo_id={REPO_ID}",
+            f"--dataset.root={session.dataset_root}",
+            "--dataset.episode=0",
+            f"--dataset.fps={FPS}",
+            "--play_sounds=false",
+            home=session.home,
+        )
+    finally:
+        sampler.stop.set()
+        sampler.join()
+    stiff = [c for c in session.rec.since(t0) if c.stiff]
+    assert stiff, "replay never drove the arm"
+    t_start = stiff[0].t
+    times = np.array([t for t, _ in sampler.samples]) - t_start
+    truth = np.array([q for _, q in sampler.samples])
+    keep = (times >= 0) & (times <= (len(actions) - 1) / FPS)
+    error = tracking_error(times[keep], truth[keep], actions)
+    session.replay_error = error
+    print(f"replay tracking error: {error}")
+    assert error["rms_rad"] < 0.03 and error["max_rad"] < 0.06, error
+
+
+def tracking_error(times, truth, actions) -> dict[str, float]:
+    """Per-sample joint error of the arm vs the recorded actions, at the best lag in 0..300 ms (the shaping lag)."""
+    action_times = np.arange(len(actions)) / FPS
+    best = None
+    for lag in np.arange(0.0, 0.301, 0.01):
+        ref = np.stack([np.interp(times - lag, action_times, actions[:, j]) for j in range(6)], axis=1)
+        err = np.abs(truth - ref)
+        rms = float(np.sqrt(np.mean(err**2)))
+        if best is None or rms < best["rms_rad"]:
+            best = {"lag_s": float(lag), "rms_rad": rms, "max_rad": float(err.max())}
+    ref0 = np.stack([np.interp(times, action_times, actions[:, j]) for j in range(6)], axis=1)
+    best["max_rad_no_lag"] = float(np.abs(truth - ref0).max())
+    return best
+
+
+def test_lerobot_train_and_rollout_a_stock_act_policy(session):
+    if getattr(session, "recorded", None) is None:
+        pytest.skip("needs the recording")
+    run_cli(
+        "lerobot-train",
+        f"--dataset.repo_id={REPO_ID}",
+        f"--dataset.root={session.dataset_root}",
+        "--policy.type=act",
+        "--policy.pretrained_backbone_weights=null",
+        "--policy.push_to_hub=false",
+        "--policy.device=cpu",
+        "--policy.dim_model=64",
+        "--policy.dim_feedforward=128",
+        "--policy.n_heads=2",
+        "--policy.n_encoder_layers=1",
+        "--policy.n_decoder_layers=1",
+        "--policy.chunk_size=10",
+        "--policy.n_action_steps=10",
+        "--steps=2",
+        "--batch_size=2",
+        "--num_workers=0",
+        "--save_freq=2",
+        "--log_freq=1",
+        f"--output_dir={session.train_dir}",
+        "--wandb.enable=false",
+        home=session.home,
+        timeout=400,
+    )
+    checkpoint = session.train_dir / "checkpoints" / "last" / "pretrained_model"
+    assert (checkpoint / "config.json").is_file() and (checkpoint / "model.safetensors").is_file()
+
+    session.set_joints(np.zeros(6))
+    t0 = time.perf_counter()
+    run_cli(
+        "lerobot-rollout",
+        "--strategy.type=base",
+        f"--policy.path={checkpoint}",
+        *robot_args(session.link, session.cameras),
+        "--task=push in",
+        "--duration=3",
+        f"--fps={FPS}",
+        "--device=cpu",
+        "--play_sounds=false",
+        "--display_data=false",
+        home=session.home,
+        timeout=300,
+    )
+    cycles = session.rec.since(t0)
+    stiff = [c for c in cycles if c.stiff]
+    assert len(stiff) > 100, "the policy never drove the arm"
+    # An untrained policy may ask for anything; what reached the motors stayed inside the limits.
+    from lerobot_iris.control import JointLimits
+
+    limits = JointLimits.from_model(margin=0.02)
+    assert all(limits.contains(c.joints(session.calibration), tol=1e-3) for c in stiff)
+    assert not np.any(cycles[-1].kp_rotor) and not np.any(cycles[-1].kd_rotor)  # left passive
