@@ -69,6 +69,26 @@ def viewing_direction(rotation: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True)
+class _IKTarget:
+    position: np.ndarray
+    rotation: np.ndarray | None
+    frame: str
+    pointing_only: bool
+    axis_sign: float  # -1 for a camera frame (it looks along -z), +1 otherwise
+
+
+@dataclass(frozen=True)
+class _IKSettings:
+    damping: float
+    step_size: float
+    max_step: float
+    max_iterations: int
+    position_tolerance: float
+    rotation_tolerance: float
+    rotation_weight: float
+
+
+@dataclass(frozen=True)
 class IKResult:
     """The outcome of an IK solve. ``q`` is always within the joint limits; trust it only if ``converged``."""
 
@@ -180,28 +200,29 @@ class IrisKinematics:
             raise ValueError("solve_ik: target contains non-finite values")
         rng = rng if rng is not None else np.random.default_rng(0)
         q = np.clip(np.zeros(self.n) if q0 is None else np.asarray(q0, dtype=float), self.lower, self.upper)
-        axis_sign = -1.0 if FRAMES.get(frame, frame) in self.chain.cameras else 1.0
+        target = _IKTarget(
+            target_position,
+            target_rotation,
+            frame,
+            pointing_only,
+            axis_sign=-1.0 if FRAMES.get(frame, frame) in self.chain.cameras else 1.0,
+        )
+        settings = _IKSettings(
+            damping,
+            step_size,
+            max_step,
+            max_iterations,
+            position_tolerance,
+            rotation_tolerance,
+            rotation_weight,
+        )
 
         best: IKResult | None = None
         total_iterations = 0
         for attempt in range(restarts + 1):
             if attempt > 0:
                 q = self.random_configuration(rng, margin=0.1)
-            result = self._solve_from(
-                q,
-                target_position,
-                target_rotation,
-                frame,
-                pointing_only,
-                axis_sign,
-                damping,
-                step_size,
-                max_step,
-                max_iterations,
-                position_tolerance,
-                rotation_tolerance,
-                rotation_weight,
-            )
+            result = self._solve_from(q, target, settings)
             total_iterations += result.iterations
             if best is None or _score(result, rotation_weight) < _score(best, rotation_weight):
                 best = result
@@ -209,70 +230,52 @@ class IrisKinematics:
                 break
         return IKResult(best.q, best.converged, best.position_error, best.rotation_error, total_iterations, attempt)
 
-    def _errors(self, q, target_position, target_rotation, frame, pointing_only, axis_sign):
-        transform = self.forward(q, frame)
-        e_pos = target_position - transform[:3, 3]
-        if target_rotation is None:
+    def _errors(self, q, target: _IKTarget):
+        transform = self.forward(q, target.frame)
+        e_pos = target.position - transform[:3, 3]
+        if target.rotation is None:
             return e_pos, np.zeros(3), None
-        if pointing_only:
-            current_axis = axis_sign * transform[:3, 2]
-            target_axis = axis_sign * target_rotation[:, 2]
+        if target.pointing_only:
+            current_axis = target.axis_sign * transform[:3, 2]
+            target_axis = target.axis_sign * target.rotation[:, 2]
             cross = np.cross(current_axis, target_axis)
             sin_angle = np.linalg.norm(cross)
             angle = np.arctan2(sin_angle, float(current_axis @ target_axis))
             e_rot = cross * (angle / sin_angle) if sin_angle > 1e-12 else np.zeros(3)
             return e_pos, e_rot, current_axis
-        return e_pos, rotation_error(transform[:3, :3], target_rotation), None
+        return e_pos, rotation_error(transform[:3, :3], target.rotation), None
 
-    def _solve_from(
-        self,
-        q,
-        target_position,
-        target_rotation,
-        frame,
-        pointing_only,
-        axis_sign,
-        damping,
-        step_size,
-        max_step,
-        max_iterations,
-        position_tolerance,
-        rotation_tolerance,
-        rotation_weight,
-    ) -> IKResult:
+    def _solve_from(self, q: np.ndarray, target: _IKTarget, cfg: _IKSettings) -> IKResult:
         q = q.copy()
-        use_rotation = target_rotation is not None
         iterations = 0
-        for iterations in range(1, max_iterations + 1):
-            e_pos, e_rot, current_axis = self._errors(
-                q, target_position, target_rotation, frame, pointing_only, axis_sign
-            )
+        for iterations in range(1, cfg.max_iterations + 1):
+            e_pos, e_rot, current_axis = self._errors(q, target)
             pos_err, rot_err = float(np.linalg.norm(e_pos)), float(np.linalg.norm(e_rot))
-            if pos_err <= position_tolerance and rot_err <= rotation_tolerance:
+            if pos_err <= cfg.position_tolerance and rot_err <= cfg.rotation_tolerance:
                 return IKResult(q, True, pos_err, rot_err, iterations - 1, 0)
-            jac = self.jacobian(q, frame)
-            if use_rotation:
+            jac = self.jacobian(q, target.frame)
+            if target.rotation is not None:
                 j_rot = jac[3:]
-                if pointing_only:
+                if target.pointing_only:
                     # Rotation about the viewing axis does not change where the camera points: drop that component.
                     j_rot = j_rot - np.outer(current_axis, current_axis @ j_rot)
-                j = np.vstack([jac[:3], rotation_weight * j_rot])
-                e = np.concatenate([e_pos, rotation_weight * e_rot])
+                j = np.vstack([jac[:3], cfg.rotation_weight * j_rot])
+                e = np.concatenate([e_pos, cfg.rotation_weight * e_rot])
             else:
                 j, e = jac[:3], e_pos
             # Damping fades as the error shrinks: robust far from the target, Gauss-Newton fast near it.
-            dq = self._damped_step(j, e, q, damping * min(1.0, float(np.linalg.norm(e)) / 0.05) + 1e-5)
-            dq *= step_size
+            dq = self._damped_step(j, e, q, cfg.damping * min(1.0, float(np.linalg.norm(e)) / 0.05) + 1e-5)
+            dq *= cfg.step_size
             largest = np.max(np.abs(dq))
-            if largest > max_step:
-                dq *= max_step / largest
+            if largest > cfg.max_step:
+                dq *= cfg.max_step / largest
             q_next = np.clip(q + dq, self.lower, self.upper)
             if np.max(np.abs(q_next - q)) < 1e-10:
                 break  # stuck against a limit or at a singular local minimum
             q = q_next
-        e_pos, e_rot, _ = self._errors(q, target_position, target_rotation, frame, pointing_only, axis_sign)
+        e_pos, e_rot, _ = self._errors(q, target)
         pos_err, rot_err = float(np.linalg.norm(e_pos)), float(np.linalg.norm(e_rot))
-        converged = pos_err <= position_tolerance and rot_err <= rotation_tolerance
+        converged = pos_err <= cfg.position_tolerance and rot_err <= cfg.rotation_tolerance
         return IKResult(q, converged, pos_err, rot_err, iterations, 0)
 
     def _damped_step(self, j: np.ndarray, e: np.ndarray, q: np.ndarray, damping: float) -> np.ndarray:
