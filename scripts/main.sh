@@ -3,7 +3,10 @@
 # stock lerobot-train -> iris-benchmark (every method, both tasks, seeded trials), ending with the results table.
 #
 #   scripts/main.sh            the full run (see README for its duration on a 2-core CPU)
-#   scripts/main.sh --quick    a smoke run: few episodes, few training steps, 2 trials per task
+#   scripts/main.sh --quick    a smoke run: 3 episodes, 40 training steps per policy, 2 trials per task
+#
+# Sizes of the full run (environment overrides): IRIS_EPISODES=16 episodes in all (the two tasks alternate),
+# IRIS_ACT_STEPS=1000 and IRIS_BC_STEPS=400 training steps at batch 32, IRIS_TRIALS=5 trials per task and method.
 #
 # Offline and CPU-only. Outputs go to ${IRIS_MAIN_OUT:-outputs/main} (or outputs/main-quick). Each stage is resumable:
 # recording continues where it stopped, a finished training run is reused (delete its folder to retrain), and the
@@ -24,8 +27,8 @@ done
 if (( quick )); then
   out="${IRIS_MAIN_OUT:-outputs/main-quick}"; episodes=3; act_steps=40; bc_steps=40; trials=2
 else
-  out="${IRIS_MAIN_OUT:-outputs/main}"; episodes="${IRIS_EPISODES:-16}"; act_steps="${IRIS_ACT_STEPS:-1500}"
-  bc_steps="${IRIS_BC_STEPS:-800}"; trials="${IRIS_TRIALS:-10}"
+  out="${IRIS_MAIN_OUT:-outputs/main}"; episodes="${IRIS_EPISODES:-16}"; act_steps="${IRIS_ACT_STEPS:-1000}"
+  bc_steps="${IRIS_BC_STEPS:-400}"; trials="${IRIS_TRIALS:-5}"
 fi
 mkdir -p "$out"
 start=$SECONDS
@@ -37,7 +40,7 @@ from lerobot_iris.metrics.visual_alignment import imagenet_weights_path
 sys.exit(0 if imagenet_weights_path() else 1)
 PY
 then weights=ResNet18_Weights.IMAGENET1K_V1; fi
-echo "[main] output: $out; backbone weights: $weights; $episodes episodes per task;" \
+echo "[main] output: $out; backbone weights: $weights; $episodes episodes (the tasks alternate);" \
   "$act_steps + $bc_steps training steps; $trials trials per task and method"
 
 echo "[main] 1/3 recording expert demonstrations of both tasks"

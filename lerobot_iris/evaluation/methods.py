@@ -63,7 +63,7 @@ class ExpertReplay(OpenLoopMethod):
 class RRTStarMethod(OpenLoopMethod):
     name = "rrt_star"
 
-    def __init__(self, params: RRTStarParams | None = None, max_velocity: float = 0.45, fps: int = 30):
+    def __init__(self, params: RRTStarParams | None = None, max_velocity: float = 0.55, fps: int = 30):
         super().__init__()
         self.params = params or RRTStarParams()
         self.max_velocity = max_velocity

@@ -62,7 +62,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--trials", type=int, default=10, help="seeded trials per task and method (paper: 10)")
     parser.add_argument("--seed", type=int, default=EVAL_SEED_BASE, help="seed of the first trial")
     parser.add_argument("--no-randomize", action="store_true", help="evaluate in the clean simulator")
-    parser.add_argument("--max-steps", type=int, default=600, help="30 Hz steps per trial (20 s)")
+    parser.add_argument("--max-steps", type=int, default=540, help="30 Hz steps per trial (18 s)")
     parser.add_argument("--videos", type=int, default=1, help="trials per task and method recorded to video")
     parser.add_argument("--image-size", type=int, default=224)
     parser.add_argument("--imagenet-weights", help="ResNet-18 ImageNet weights for S_vis (else torchvision's cache)")

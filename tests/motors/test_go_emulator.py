@@ -210,17 +210,6 @@ def test_importing_the_package_is_light():
     assert out.stdout.strip() == "ok"
 
 
-def _arm_available() -> bool:
-    try:
-        import mujoco  # noqa: F401
-
-        from lerobot_iris.description import ROBOT_XML  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
-@pytest.mark.skipif(not _arm_available(), reason="mujoco or lerobot_iris.description not available")
 def test_arm_plant_holds_and_moves_through_the_bus():
     home = (0.2, -0.3, 0.4, 0.1, 0.3, -0.2)
     with (

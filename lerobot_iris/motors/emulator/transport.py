@@ -7,6 +7,7 @@ for a disconnect/reconnect through ``request`` and the thread carries it out at 
 
 from __future__ import annotations
 
+import abc
 import contextlib
 import errno
 import logging
@@ -23,7 +24,7 @@ __all__ = ["PtyTransport", "SocketTransport", "Transport"]
 logger = logging.getLogger(__name__)
 
 
-class Transport:
+class Transport(abc.ABC):
     """Common plumbing: a wake pipe and a request queue handled by the serving thread."""
 
     def __init__(self) -> None:
@@ -33,8 +34,9 @@ class Transport:
         self.connected = False
 
     @property
+    @abc.abstractmethod
     def port(self) -> str:
-        raise NotImplementedError
+        """What a driver opens to reach this transport."""
 
     def request(self, what: str, timeout: float = 2.0) -> None:
         """Ask the serving thread to ``disconnect`` or ``reconnect``; wait until it has."""
@@ -63,17 +65,21 @@ class Transport:
                 self._connect()
             done.set()
 
+    @abc.abstractmethod
     def recv(self, timeout: float) -> bytes:
-        raise NotImplementedError
+        """Bytes that arrived within ``timeout`` s (possibly none)."""
 
+    @abc.abstractmethod
     def send(self, data: bytes) -> None:
-        raise NotImplementedError
+        """Write ``data`` to the peer."""
 
+    @abc.abstractmethod
     def _connect(self) -> None:
-        raise NotImplementedError
+        """(Re)open the link."""
 
+    @abc.abstractmethod
     def _disconnect(self) -> None:
-        raise NotImplementedError
+        """Drop the link, as an unplugged cable would."""
 
     def close(self) -> None:
         self._disconnect()
