@@ -212,17 +212,7 @@ class PushInExpert:
         via_position = p0 + peak * (p2 - p0) + bump
         via_rotation = look_at_rotation(via_position, (1 - blend) * aim0 + blend * aim2)
         q_line = sc.start_q + peak * (sc.goal_q - sc.start_q)
-        result = self.env.kinematics.solve_ik(
-            via_position,
-            via_rotation,
-            q0=q_line,
-            frame="camera",
-            pointing_only=True,
-            restarts=4,
-            rng=self.rng,
-            position_tolerance=2e-3,
-            rotation_tolerance=1e-2,
-        )
+        result = self._aim_camera(via_position, via_rotation, q_line, restarts=4)
         if not result.converged:
             return None
         if np.max(np.abs(result.q - q_line)) > 1.5:
@@ -230,6 +220,20 @@ class PushInExpert:
         c = 2.0 * (1.0 - peak) / peak  # s^2 (1 - s)^c peaks at s = peak, zero value and slope at both ends
         shape = s**2 * (1.0 - s) ** c / (peak**2 * (1.0 - peak) ** c)
         return line + shape[:, None] * (result.q - q_line)
+
+    def _aim_camera(self, position, rotation, q0, restarts: int):
+        """IK for a via point: the camera at ``position`` looking along ``rotation``, roll free, to 2 mm and 0.6°."""
+        return self.env.kinematics.solve_ik(
+            position,
+            rotation,
+            q0=q0,
+            frame="camera",
+            pointing_only=True,
+            restarts=restarts,
+            rng=self.rng,
+            position_tolerance=2e-3,
+            rotation_tolerance=1e-2,
+        )
 
     def _via_path(self, vias, aim0, aim2, sc) -> np.ndarray | None:
         """A smooth joint path from the start through via camera positions to the goal configuration.
@@ -246,17 +250,7 @@ class PushInExpert:
             q_line = sc.start_q + t * (sc.goal_q - sc.start_q)
             best = None
             for q0 in (q_line, knots[-1]):
-                result = self.env.kinematics.solve_ik(
-                    position,
-                    rotation,
-                    q0=q0,
-                    frame="camera",
-                    pointing_only=True,
-                    restarts=2,
-                    rng=self.rng,
-                    position_tolerance=2e-3,
-                    rotation_tolerance=1e-2,
-                )
+                result = self._aim_camera(position, rotation, q0, restarts=2)
                 if not result.converged:
                     continue
                 if self.env.configuration_clear(result.q):
