@@ -98,11 +98,7 @@ def plot_results(out_dir: Path, trials_by_key: dict, summary: list[dict]) -> lis
         top.set(xlabel="x (m)", ylabel="y (m)", title=f"{task}: camera paths, top view", aspect="equal")
         side.set(xlabel="x (m)", ylabel="z (m)", title="side view", aspect="equal")
         top.legend(fontsize=8)
-        path = out_dir / f"camera_paths_{task}.png"
-        fig.tight_layout()
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        written.append(path)
+        written.append(_save(fig, out_dir / f"camera_paths_{task}.png"))
 
         fig, ax = plt.subplots(figsize=(8, 4))
         for i, method in enumerate(methods):
@@ -112,11 +108,7 @@ def plot_results(out_dir: Path, trials_by_key: dict, summary: list[dict]) -> lis
                 ax.plot(t, trial.framing_errors, color=f"C{i}", alpha=0.8, label=label)
         ax.set(xlabel="time (s)", ylabel="framing error (px)", title=f"{task}: framing error over time")
         ax.legend(fontsize=8)
-        path = out_dir / f"framing_error_{task}.png"
-        fig.tight_layout()
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        written.append(path)
+        written.append(_save(fig, out_dir / f"framing_error_{task}.png"))
 
     # Per-method bars.
     columns = [
@@ -137,12 +129,17 @@ def plot_results(out_dir: Path, trials_by_key: dict, summary: list[dict]) -> lis
         ax.set_xticklabels([METHOD_LABELS.get(m, m) for m in methods], rotation=35, ha="right", fontsize=8)
         ax.set_title(label)
     axes[0].legend(fontsize=8)
+    written.append(_save(fig, out_dir / "methods.png"))
+    return written
+
+
+def _save(fig, path: Path) -> Path:
+    import matplotlib.pyplot as plt
+
     fig.tight_layout()
-    path = out_dir / "methods.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)
-    written.append(path)
-    return written
+    return path
 
 
 def write_videos(out_dir: Path, trials_by_key: dict, fps: int) -> list[Path]:

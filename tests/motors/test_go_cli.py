@@ -48,8 +48,6 @@ def _terminate(proc: subprocess.Popen[str]) -> int:
 
 @pytest.mark.parametrize("plant", ["independent", "arm"])
 def test_cli_serves_on_a_symlink_until_sigterm(tmp_path, plant):
-    if plant == "arm":
-        pytest.importorskip("mujoco")
     link = tmp_path / "iris-bus"
     proc = _launch("--link", str(link), "--plant", plant, "--temperature", "41")
     try:

@@ -307,7 +307,8 @@ def test_out_of_range_actions_are_clipped_to_the_limits_and_the_clipped_value_re
     np.testing.assert_allclose([sent[k] for k in POSITION_KEYS], expected)
     np.testing.assert_allclose(robot.control.loop._target_motor, joints_to_motors(np.array(expected)))
     # Numbers of any numeric type are accepted (lerobot-replay passes 0-d torch tensors, policies numpy scalars).
-    torch = pytest.importorskip("torch")
+    import torch  # a dependency of the project: never skipped
+
     sent = robot.send_action({k: torch.tensor(0.1, dtype=torch.float32) for k in POSITION_KEYS})
     np.testing.assert_allclose(list(sent.values()), 0.1, atol=1e-6)
     sent = robot.send_action({k: np.float32(-0.1) for k in POSITION_KEYS})
