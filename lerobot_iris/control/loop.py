@@ -56,6 +56,11 @@ class ImpedanceCommandLoop:
         self._last_command_time = now
         self._forced_hold = False
 
+    @property
+    def target_motor(self) -> np.ndarray | None:
+        """The last target in motor space, None until one arrives or after :meth:`release`."""
+        return self._target_motor
+
     def hold(self) -> None:
         """Stop where the setpoint is now and hold it stiff until the next target (e.g. before a disconnect)."""
         self._forced_hold = True

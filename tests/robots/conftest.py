@@ -154,9 +154,12 @@ def emulator(make_emulator) -> MotorEmulator:
     return make_emulator()
 
 
-@pytest.fixture
-def make_robot(tmp_path):
-    """Build ``Iris`` robots on a port; disconnected at teardown whatever the test did."""
+@pytest.fixture(params=[True, False], ids=["control-process", "control-thread"])
+def make_robot(request, tmp_path):
+    """Build ``Iris`` robots on a port; disconnected at teardown whatever the test did.
+
+    Every robot test runs twice: the 200 Hz loop in its own process (the default) and as a thread of this process.
+    """
     robots: list[Iris] = []
 
     def make(port: str, **overrides) -> Iris:
@@ -167,6 +170,7 @@ def make_robot(tmp_path):
             "disconnect_hold_s": 0.05,
             "disconnect_release_s": 0.1,
             "bus_timeout_s": 0.01,
+            "control_process": request.param,
             **overrides,
         }
         robot = Iris(IrisConfig(**settings))

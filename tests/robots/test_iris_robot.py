@@ -39,7 +39,7 @@ def test_missing_port_is_a_bus_connection_error_naming_the_port(tmp_path, make_r
     robot = make_robot(port)
     with pytest.raises(BusConnectionError, match="no-such-adapter"):
         robot.connect(calibrate=False)
-    assert not robot.is_connected and robot.bus is None
+    assert not robot.is_connected and robot.control is None
 
 
 def test_a_motor_missing_from_the_bus_is_named(make_emulator, make_robot):
@@ -55,7 +55,7 @@ def test_a_motor_that_never_replies_is_named(emulator, make_robot):
     robot = make_robot(emulator.port)
     with pytest.raises(BusConnectionError, match=r"joint3 \(motor id 2\) does not answer"):
         robot.connect(calibrate=False)
-    assert robot.bus is None and registry.robot_on(emulator.port) is None
+    assert robot.control is None and registry.robot_on(emulator.port) is None
 
 
 def test_a_motor_reporting_a_fault_at_connect_is_named(emulator, make_robot):
@@ -142,7 +142,7 @@ def test_a_corrupt_calibration_file_is_a_clear_error_and_left_untouched(emulator
     with pytest.raises(CalibrationError, match=re.escape(str(robot.calibration_fpath)) + ".*lerobot-calibrate"):
         robot.connect()
     assert robot.calibration_fpath.read_text() == content
-    assert not robot.is_connected and robot.bus is None
+    assert not robot.is_connected and robot.control is None
     assert emulator.frames_accepted == 0, "a robot with a corrupt calibration must not touch the bus"
 
 
@@ -261,7 +261,7 @@ def test_a_fault_mid_motion_makes_the_arm_safe_and_is_raised_on_the_next_call(em
         stiff_after = [c for c in rec.since(t_fault + 0.2) if c.stiff]
         assert not stiff_after
     robot.disconnect()
-    assert not robot.is_connected and robot.bus is None and robot.control is None
+    assert not robot.is_connected and robot.control is None
     assert registry.robot_on(emulator.port) is None
 
 
@@ -289,10 +289,10 @@ def test_a_few_lost_replies_are_not_a_fault(emulator, robot):
 )
 def test_malformed_actions_are_rejected_and_command_nothing(robot, bad):
     drive(robot, [0.1] * 6, 0.1)
-    target_before = robot.control.loop._target_motor.copy()
+    target_before = robot.control.target_motor()
     with pytest.raises(InvalidActionError):
         robot.send_action(bad)
-    np.testing.assert_array_equal(robot.control.loop._target_motor, target_before)
+    np.testing.assert_array_equal(robot.control.target_motor(), target_before)
     assert robot.control.fault is None
 
 
@@ -305,7 +305,7 @@ def test_out_of_range_actions_are_clipped_to_the_limits_and_the_clipped_value_re
     sent = robot.send_action(action([100.0, -100.0, 4.0, -7.0, 1e9, -30.0]))
     expected = [limits.upper[0], limits.lower[1], limits.upper[2], limits.lower[3], limits.upper[4], limits.lower[5]]
     np.testing.assert_allclose([sent[k] for k in POSITION_KEYS], expected)
-    np.testing.assert_allclose(robot.control.loop._target_motor, joints_to_motors(np.array(expected)))
+    np.testing.assert_allclose(robot.control.target_motor(), joints_to_motors(np.array(expected)))
     # Numbers of any numeric type are accepted (lerobot-replay passes 0-d torch tensors, policies numpy scalars).
     import torch  # a dependency of the project: never skipped
 
@@ -398,7 +398,7 @@ def test_kinesthetic_teleop_reads_the_hand_guided_arm(emulator, make_robot):
         wait_until(lambda q=q: np.allclose(list(teleop.get_action().values()), q, atol=5e-3), what="the action")
         recorded = robot.send_action(teleop.get_action())  # what lerobot-record does with it
         np.testing.assert_allclose(list(recorded.values()), q, atol=5e-3)
-    assert robot.control.loop._target_motor is None  # nothing was ever commanded
+    assert robot.control.target_motor() is None  # nothing was ever commanded
     teleop.disconnect()
     assert not robot.teach_mode
 
@@ -427,7 +427,7 @@ def test_disconnect_holds_releases_through_damping_goes_passive_and_closes_the_p
             phases.append(phase)
     assert phases == ["stiff", "damping", "passive"], phases
     np.testing.assert_allclose(cycles[-1].kp, 0.0)
-    assert not robot.is_connected and robot.bus is None and robot.control is None
+    assert not robot.is_connected and robot.control is None
     assert registry.robot_on(emulator.port) is None
     n = len(rec.cycles)
     time.sleep(0.05)
@@ -451,7 +451,7 @@ def test_an_exception_in_a_with_block_ends_passive_with_the_port_closed(emulator
         raise exc_type("operator pressed Ctrl-C")
     last = rec.last()
     assert not np.any(last.kp_rotor) and not np.any(last.kd_rotor)
-    assert arm.bus is None and not arm.is_connected
+    assert arm.control is None and not arm.is_connected
 
 
 def test_control_loop_keeps_its_rate(robot):
@@ -497,6 +497,6 @@ def test_a_second_robot_on_the_same_port_is_refused_before_it_touches_the_bus(em
     second = make_robot(emulator.port, id="second")
     with pytest.raises(BusConnectionError, match="already connected"):
         second.connect(calibrate=False)
-    assert second.bus is None and registry.robot_on(emulator.port) is robot
+    assert second.control is None and registry.robot_on(emulator.port) is robot
     drive(robot, [0.1] * 6, 0.1)
     assert rec.cycles and robot.control.fault is None

@@ -50,6 +50,12 @@ class IrisConfig(RobotConfig):
     kp: tuple[float, ...] = defaults.KP
     kd: tuple[float, ...] = defaults.KD
     control_rate_hz: float = defaults.CONTROL_RATE_HZ
+    # Run the 200 Hz loop in its own process (it then owns the bus), so that LeRobot's work in the robot's process
+    # (cameras, image writing, inference: all under one GIL) cannot delay its ticks. False: a thread of the caller.
+    control_process: bool = True
+    # Linux SCHED_FIFO priority (1-99) for the loop, used where the OS allows it (root, CAP_SYS_NICE or an rtprio
+    # limit) and skipped with a log line where not; None never asks.
+    realtime_priority: int | None = 50
     lowpass_alpha: float = defaults.LOWPASS_ALPHA
     velocity_limits: tuple[float, ...] = defaults.VELOCITY_LIMITS  # rad/s per motor
     # Joint limits: the MJCF's, shrunk by this margin (rad) on each side.
@@ -75,7 +81,6 @@ class IrisConfig(RobotConfig):
     teach_mode: bool = False
     teach_damping: float = 0.0  # N·m·s/rad at the output; a little (0.2-0.5) steadies hand-guiding
 
-    # Report the estimated joint torques (``joint{i}.torque``) as observation features. LeRobot 0.6.1's
     # Estimated joint torques as observation features (joint{i}.torque). Off by default: LeRobot 0.6.1's
     # ``lerobot-rollout`` feeds a policy only the ``.pos``/``.vel`` scalar features of a robot (rollout/context.py), so
     # a policy trained on a dataset recorded with torques (18-value state) could not be deployed by it. The default
@@ -104,5 +109,7 @@ class IrisConfig(RobotConfig):
                 f"control_rate_hz must be > 0 and lowpass_alpha in (0, 1], got {self.control_rate_hz}, "
                 f"{self.lowpass_alpha}"
             )
+        if self.realtime_priority is not None and not 1 <= self.realtime_priority <= 99:
+            raise ValueError(f"realtime_priority must be 1-99 (Linux SCHED_FIFO) or None, got {self.realtime_priority}")
         if self.max_relative_target is not None and self.max_relative_target <= 0:
             raise ValueError(f"max_relative_target must be positive or None, got {self.max_relative_target}")

@@ -13,6 +13,7 @@ on the next call from LeRobot. The thread never swallows an exception.
 from __future__ import annotations
 
 import logging
+import os
 import threading
 import time
 from collections.abc import Callable
@@ -65,6 +66,7 @@ class IrisControlThread:
         max_consecutive_failures: int,
         max_temperature_c: float,
         safe_damping: tuple[float, ...],
+        realtime_priority: int | None = None,
         clock: Callable[[], float] = time.perf_counter,
     ):
         from lerobot_iris.motors.state import MotorCommand
@@ -78,7 +80,9 @@ class IrisControlThread:
         self.max_consecutive_failures = max_consecutive_failures
         self.max_temperature_c = max_temperature_c
         self.safe_damping = np.asarray(safe_damping, dtype=float)
+        self.realtime_priority = realtime_priority
         self.clock = clock
+        self.scheduling = "normal"  # what the loop got: "SCHED_FIFO <priority>" or "normal"
 
         self._lock = threading.Lock()
         self._raw_q = np.array([s.q for s in first_reading], dtype=float)
@@ -94,6 +98,7 @@ class IrisControlThread:
         self._release_until: float | None = None  # damping-only release before a stop
 
         self._stop = threading.Event()
+        self._scheduled = threading.Event()
         self._thread: threading.Thread | None = None
         self._periods = LatencyRing(8192)
         self._durations = LatencyRing(8192)
@@ -108,6 +113,7 @@ class IrisControlThread:
             raise RuntimeError("control thread already started")
         self._thread = threading.Thread(target=self._run, name="iris-control-200Hz", daemon=True)
         self._thread.start()
+        self._scheduled.wait(timeout=1.0)  # so that ``scheduling`` says what the loop runs with once start() returns
 
     @property
     def running(self) -> bool:
@@ -126,6 +132,13 @@ class IrisControlThread:
         if self._thread is not None:
             self._thread.join(timeout=2.0)
         self._send_passive()
+
+    def shutdown(self, hold_s: float = 0.0, release_s: float = 0.0) -> None:
+        """:meth:`stop`, then close the bus: what a robot's disconnect does."""
+        try:
+            self.stop(hold_s=hold_s, release_s=release_s)
+        finally:
+            self.bus.close()
 
     def _send_passive(self) -> None:
         """Zero gains to every motor (status FOC, kp = kd = 0, tau = 0): zero torque, motors still answer."""
@@ -157,6 +170,12 @@ class IrisControlThread:
             self._teach_damping = np.full(6, float(damping))
             self.loop.release()
 
+    def target_motor(self) -> np.ndarray | None:
+        """The target the loop is shaping toward (calibrated motor space), None when nothing is commanded."""
+        with self._lock:
+            target = self.loop.target_motor
+        return None if target is None else target.copy()
+
     def snapshot(self) -> ArmState:
         with self._lock:
             raw_q, raw_dq, raw_tau = self._raw_q.copy(), self._raw_dq.copy(), self._raw_tau.copy()
@@ -181,6 +200,8 @@ class IrisControlThread:
 
     # ---------------------------------------------------------------------------------------------- loop
     def _run(self) -> None:
+        self._request_realtime()
+        self._scheduled.set()
         next_tick = self.clock()
         previous_start: float | None = None
         try:
@@ -206,6 +227,27 @@ class IrisControlThread:
             logger.exception("IRIS control thread crashed")
             self._set_fault(f"control thread crashed: {exc!r}")
             self._safe_command()
+
+    def _request_realtime(self) -> None:
+        """SCHED_FIFO for this thread when asked for and allowed (Linux, root or an rtprio limit); else as it was.
+
+        A real-time thread is woken on time even when the robot's process and others keep both cores busy. It cannot
+        starve the machine: it sleeps most of each 5 ms period, and Linux caps real-time tasks at 95 % of a core.
+        """
+        if self.realtime_priority is None or not hasattr(os, "sched_setscheduler"):
+            return
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.realtime_priority))  # 0: the calling thread
+        except (PermissionError, OSError) as exc:
+            logger.info(
+                "IRIS control loop runs at normal priority (SCHED_FIFO %d refused: %s); grant it with "
+                "`ulimit -r %d` (limits.conf rtprio) or CAP_SYS_NICE for steadier ticks under load",
+                self.realtime_priority,
+                exc,
+                self.realtime_priority,
+            )
+            return
+        self.scheduling = f"SCHED_FIFO {self.realtime_priority}"
 
     def _tick(self, now: float) -> None:
         with self._lock:

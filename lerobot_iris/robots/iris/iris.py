@@ -1,8 +1,9 @@
 """The IRIS arm as a LeRobot ``Robot``: six GO-M8010-6 motors on one RS-485 bus and a wrist camera.
 
 ``send_action`` takes six absolute joint targets (rad), validates them, clips them to the joint limits and to
-``max_relative_target`` around the measured position, and hands them to the 200 Hz control thread, which filters,
-ramps and sends them as impedance commands (see :mod:`.control_thread`). ``get_observation`` returns calibrated joint
+``max_relative_target`` around the measured position, and hands them to the 200 Hz control loop, which filters,
+ramps and sends them as impedance commands (:mod:`.control_thread`; it runs in a process of its own by default, see
+:mod:`.controller`). ``get_observation`` returns calibrated joint
 positions, velocities and estimated torques (output side, SI) and the camera frames. Faults on the bus or in a motor
 make the arm safe at once and are raised as :class:`~lerobot_iris.control.SafetyError` on the next call.
 """
@@ -21,25 +22,18 @@ from lerobot.utils.decorators import check_if_already_connected, check_if_not_co
 
 from lerobot_iris.control import (
     CalibrationError,
-    ImpedanceCommandLoop,
     InvalidActionError,
     IrisCalibration,
     JointLimits,
-    ShapingParams,
-    Watchdog,
     clip_relative,
     validate_target,
 )
-from lerobot_iris.description import JOINT_NAMES
 from lerobot_iris.features import POSITION_KEYS, TORQUE_KEYS, VELOCITY_KEYS
 from lerobot_iris.robots.iris import registry
 from lerobot_iris.robots.iris.config_iris import IrisConfig
+from lerobot_iris.robots.iris.controller import BusConnectionError, start_controller
 
 logger = logging.getLogger(__name__)
-
-
-class BusConnectionError(ConnectionError):
-    """The motor bus could not be opened, or a motor did not answer or reported a fault while connecting."""
 
 
 class Iris(Robot):
@@ -55,8 +49,7 @@ class Iris(Robot):
         from lerobot.cameras.utils import make_cameras_from_configs
 
         self.cameras = make_cameras_from_configs(config.cameras)
-        self.bus = None
-        self.control = None
+        self.control = None  # the 200 Hz controller (its own process by default), which owns the motor bus
         self._teach = config.teach_mode
         self._teach_damping = config.teach_damping
 
@@ -92,27 +85,15 @@ class Iris(Robot):
             raise self._calibration_error  # a corrupt file: never guess, never silently recalibrate
         other = registry.robot_on(self.config.port)
         if other is not None and other is not self:
-            # Two control threads on one bus would fight over the motors: refuse before opening the port.
+            # Two controllers on one bus would fight over the motors: refuse before opening the port.
             raise BusConnectionError(f"{self}: {other} is already connected on {self.config.port!r} in this process")
-        first_reading = self._open_bus_and_poll()
+        if registry.teach_requested(self.config.port):
+            self._teach, self._teach_damping = True, registry.teach_damping(self.config.port)
+        # Never commanded yet: passive, and bumpless on the first action.
+        self.control = start_controller(
+            self.config, str(self), self.iris_calibration, (self._teach, self._teach_damping)
+        )
         try:
-            from lerobot_iris.robots.iris.control_thread import IrisControlThread
-
-            self.control = IrisControlThread(
-                self.bus,
-                self.config.motor_ids,
-                self._make_loop(),
-                self.iris_calibration,
-                first_reading,
-                rate_hz=self.config.control_rate_hz,
-                max_consecutive_failures=self.config.max_consecutive_failures,
-                max_temperature_c=self.config.max_temperature_c,
-                safe_damping=self.config.safe_damping,
-            )
-            if registry.teach_requested(self.config.port):
-                self._teach, self._teach_damping = True, registry.teach_damping(self.config.port)
-            self.control.set_teach(self._teach, self._teach_damping)
-            self.control.start()  # never commanded yet: passive, and bumpless on the first action
             if not self.is_calibrated:
                 if not calibrate:
                     logger.warning("%s connected without calibration: motors stay passive until calibrated", self)
@@ -126,48 +107,6 @@ class Iris(Robot):
             raise
         _live_robots.add(self)
         logger.info("%s connected on %s", self, self.config.port)
-
-    def _open_bus_and_poll(self) -> list:
-        from lerobot_iris.motors import BusError, GoM8010Bus, GoM8010BusConfig
-
-        bus_config = GoM8010BusConfig(
-            port=self.config.port,
-            motor_ids=self.config.motor_ids,
-            gear_ratio=self.config.gear_ratio,
-            crc_init=self.config.crc_init,
-            timeout_s=self.config.bus_timeout_s,
-            retries=self.config.bus_retries,
-        )
-        bus = GoM8010Bus(bus_config)
-        try:
-            bus.open()
-        except BusError as exc:
-            raise BusConnectionError(f"{self}: cannot open the motor bus at {self.config.port!r}: {exc}") from exc
-        results = []
-        for _ in range(3):  # a first frame can be lost while an adapter settles; three polls, then judge
-            results = bus.passive_all()
-            if all(r.ok for r in results):
-                break
-        problems = []
-        for joint, result in zip(JOINT_NAMES, results, strict=True):
-            if result.state is None:
-                problems.append(f"{joint} (motor id {result.motor_id}) does not answer: {result.error}")
-            elif not result.ok:
-                problems.append(f"{joint} (motor id {result.motor_id}) reports a fault: {result.error}")
-        if problems:
-            bus.close()
-            raise BusConnectionError(f"{self} on {self.config.port}: " + "; ".join(problems))
-        self.bus = bus
-        return [r.state for r in results]
-
-    def _make_loop(self) -> ImpedanceCommandLoop:
-        c = self.config
-        return ImpedanceCommandLoop(
-            kp=c.kp,
-            kd=c.kd,
-            shaping=ShapingParams(alpha=c.lowpass_alpha, velocity_limits=c.velocity_limits, dt=1.0 / c.control_rate_hz),
-            watchdog=Watchdog(hold_after=c.hold_after_s, passive_after=c.passive_after_s),
-        )
 
     # ------------------------------------------------------------------------------------- calibration
     def _load_calibration(self, fpath=None) -> None:
@@ -292,7 +231,7 @@ class Iris(Robot):
 
         Works after a fault and when partly connected; calling it twice is harmless.
         """
-        if self.control is None and self.bus is None:
+        if self.control is None:
             return
         self._shutdown(hold_s=self.config.disconnect_hold_s, release_s=self.config.disconnect_release_s)
         logger.info("%s disconnected", self)
@@ -302,12 +241,9 @@ class Iris(Robot):
         _live_robots.discard(self)
         try:
             if self.control is not None:
-                self.control.stop(hold_s=hold_s, release_s=release_s)
+                self.control.shutdown(hold_s=hold_s, release_s=release_s)
         finally:
             self.control = None
-            if self.bus is not None:
-                self.bus.close()
-                self.bus = None
             for cam in self.cameras.values():
                 if cam.is_connected:
                     cam.disconnect()
