@@ -51,6 +51,9 @@ def sync(device: str) -> None:
         torch.cuda.synchronize()
 
 
+BLOCK = 10  # latency steps per side before switching to the other
+
+
 def bench_latency(policy: ActGoalCvaePolicy, size: int, steps: int, device: str) -> dict:
     g = torch.Generator().manual_seed(0)
     frames = [torch.randn(1, 3, size, size, generator=g).to(device) for _ in range(steps + 8)]
@@ -79,13 +82,17 @@ def bench_latency(policy: ActGoalCvaePolicy, size: int, steps: int, device: str)
         fast(t)
         naive(t)
     policy.reset()
-    for t in range(steps):
+    # Alternating blocks of BLOCK steps, not single calls: a deployment runs one path step after step, and a naive
+    # call between two fast ones evicts the fast path's working set from the CPU caches (measured: about +20 % on
+    # the fast path's median when interleaved call by call). Blocks still cancel slow drift between the two sides.
+    for start in range(0, steps, BLOCK):
         for name, fn in (("history", fast), ("recompute", naive)):
-            sync(device)
-            t0 = time.perf_counter()
-            fn(t)
-            sync(device)
-            times[name].append(time.perf_counter() - t0)
+            for t in range(start, min(start + BLOCK, steps)):
+                sync(device)
+                t0 = time.perf_counter()
+                fn(t)
+                sync(device)
+                times[name].append(time.perf_counter() - t0)
     med = {k: statistics.median(v) * 1e3 for k, v in times.items()}
     return {
         "select_action_ms_median_history": med["history"],

@@ -32,13 +32,19 @@ def test_factory_finds_config_policy_and_processors_by_name(tiny_dataset_root):
     assert "NormalizerProcessorStep" in step_names
     assert [type(s).__name__ for s in post.steps][0] == "UnnormalizerProcessorStep"
 
-    # The goal image (a separate key at eval) is normalised with the camera's (ImageNet) stats.
+    # Images, the goal image included (a separate key at eval), pass through unnormalised: the policy applies the
+    # backbone's ImageNet mean/std to the frames it encodes.
     img = torch.rand(3, 96, 96)
     out = pre({"observation.state": torch.zeros(18), "observation.images.wrist": img, GOAL_IMAGE_KEY: img.clone()})
-    torch.testing.assert_close(out[GOAL_IMAGE_KEY], out["observation.images.wrist"])
-    mean = torch.tensor([0.485, 0.456, 0.406]).view(3, 1, 1)
-    std = torch.tensor([0.229, 0.224, 0.225]).view(3, 1, 1)
-    torch.testing.assert_close(out[GOAL_IMAGE_KEY][0], (img - mean) / (std + 1e-8))
+    torch.testing.assert_close(out[GOAL_IMAGE_KEY][0], img)
+    torch.testing.assert_close(out["observation.images.wrist"][0], img)
+
+
+def test_images_are_normalised_inside_the_policy_only():
+    from lerobot.configs import NormalizationMode
+
+    with pytest.raises(ValueError, match="VISUAL.*must be IDENTITY"):
+        make_cfg(normalization_mapping={"VISUAL": NormalizationMode.MEAN_STD})
 
 
 def test_defaults_match_the_paper():

@@ -78,9 +78,13 @@ def test_goal_features_are_the_same_at_training_and_inference(tiny_dataset_root)
 
 @pytest.mark.slow
 def test_policy_overfits_the_tiny_dataset(tiny_dataset_root):
-    """150 AdamW steps at lr 1e-3 on 104 frames: the training loss falls at least 10×, through the feature cache."""
+    """200 AdamW steps at lr 3e-4 on 104 frames: the training loss falls at least 10×, through the feature cache.
+
+    The loss is compared as means over the first 5 and the last 25 steps: single steps are noisy (the CVAE samples
+    its latent), and at lr 1e-3 the runs were unstable (the loss jumped back up by 10x between steps).
+    """
     torch.manual_seed(0)
-    cfg = make_cfg(optimizer_lr=1e-3, dropout=0.0)
+    cfg = make_cfg(optimizer_lr=3e-4, dropout=0.0)
     ds = load_dataset(tiny_dataset_root, cfg)
     policy, pre, _ = make_policy_and_processors(ds, cfg)
     samples = [ds[i] for i in range(len(ds))]  # decode once; batches are drawn from memory
@@ -89,7 +93,7 @@ def test_policy_overfits_the_tiny_dataset(tiny_dataset_root):
     rng = np.random.default_rng(0)
     losses = []
     policy.train()
-    for _ in range(150):
+    for _ in range(200):
         idx = rng.choice(len(samples), 16, replace=False)
         batch = pre({k: torch.stack([samples[i][k] for i in idx]) for k in samples[0] if k != "task"})
         loss, out = policy.forward(batch)
@@ -98,15 +102,14 @@ def test_policy_overfits_the_tiny_dataset(tiny_dataset_root):
         loss.backward()
         optimizer.step()
         losses.append(loss.item())
-    first, last = np.mean(losses[:5]), np.mean(losses[-5:])
+    first, last = np.mean(losses[:5]), np.mean(losses[-25:])
     print(f"loss {first:.4f} -> {last:.4f}")
     assert last < first / 10
     cache = policy._feature_cache
     assert len(cache) == len(ds) + ds.meta.total_episodes  # every frame and every goal encoded once
     assert cache.mismatches == 0
 
-    # Inference (z = 0) improves too, but less: after 150 steps the decoder still leans on the posterior latent
-    # (measured: 1.43 -> 0.46 at z = 0 while the training loss reaches 0.17).
+    # Inference (z = 0) improves too, but less: after 200 steps the decoder still leans on the posterior latent.
     mse_after = chunk_mse(policy, pre, samples)
     assert mse_after < mse_before / 2.5, (mse_before, mse_after)
 

@@ -332,6 +332,19 @@ def test_images_are_resized_to_the_configured_size():
     assert policy.encode_images(img).shape == (2, 1024)
 
 
+def test_the_policy_normalises_the_frames_it_encodes_with_imagenet_statistics():
+    from lerobot_iris.policies.act_goal_cvae.modeling_act_goal_cvae import spatial_softmax
+
+    policy = make_policy()
+    img = torch.rand(2, 3, SIZE, SIZE)
+    mean = torch.tensor([0.485, 0.456, 0.406]).view(1, 3, 1, 1)
+    std = torch.tensor([0.229, 0.224, 0.225]).view(1, 3, 1, 1)
+    with torch.no_grad():
+        expected = spatial_softmax(policy.backbone((img - mean) / std))
+    torch.testing.assert_close(policy.encode_images(img), expected)
+    assert "image_mean" not in policy.state_dict()  # constants, not weights
+
+
 def test_only_the_joint_positions_of_the_state_are_seen():
     """observation.state carries positions, velocities and torques (18 values); the policy reads the 6 positions."""
     policy = make_policy()

@@ -83,9 +83,12 @@ class ActGoalCvaeConfig(PreTrainedConfig):
     chunk_size: int = 15
     n_action_steps: int = 1
 
+    # Images reach the policy as the dataset stores them (float, [0, 1]); the policy applies the backbone's own
+    # ImageNet mean/std to the frames it encodes, and only to those. During training most frames come from the
+    # feature cache, and normalising all 10 frames of every sample in the preprocessor cost more than the model.
     normalization_mapping: dict[str, NormalizationMode] = field(
         default_factory=lambda: {
-            "VISUAL": NormalizationMode.MEAN_STD,
+            "VISUAL": NormalizationMode.IDENTITY,
             "STATE": NormalizationMode.MEAN_STD,
             "ACTION": NormalizationMode.MEAN_STD,
         }
@@ -138,6 +141,11 @@ class ActGoalCvaeConfig(PreTrainedConfig):
         super().__post_init__()
         if not self.vision_backbone.startswith("resnet"):
             raise ValueError(f"`vision_backbone` must be a torchvision ResNet. Got {self.vision_backbone}.")
+        if self.normalization_mapping.get("VISUAL", NormalizationMode.IDENTITY) is not NormalizationMode.IDENTITY:
+            raise ValueError(
+                "`normalization_mapping['VISUAL']` must be IDENTITY: the policy normalises the images it encodes "
+                f"itself (ImageNet mean/std, the backbone's convention). Got {self.normalization_mapping['VISUAL']}."
+            )
         if self.n_obs_steps < 1:
             raise ValueError(f"`n_obs_steps` must be at least 1. Got {self.n_obs_steps}.")
         if self.n_action_steps != 1:
