@@ -6,7 +6,7 @@
 #   scripts/main.sh --quick    a smoke run: 3 episodes, 40 training steps per policy, 2 trials per task
 #
 # Sizes of the full run (environment overrides): IRIS_EPISODES=16 episodes in all (the two tasks alternate),
-# IRIS_ACT_STEPS=1000 and IRIS_BC_STEPS=400 training steps at batch 32, IRIS_TRIALS=5 trials per task and method.
+# IRIS_ACT_STEPS=1400 and IRIS_BC_STEPS=400 training steps at batch 32, IRIS_TRIALS=5 trials per task and method.
 #
 # Offline and CPU-only. Outputs go to ${IRIS_MAIN_OUT:-outputs/main} (or outputs/main-quick). Each stage is resumable:
 # recording continues where it stopped, a finished training run is reused (delete its folder to retrain), and the
@@ -27,7 +27,7 @@ done
 if (( quick )); then
   out="${IRIS_MAIN_OUT:-outputs/main-quick}"; episodes=3; act_steps=40; bc_steps=40; trials=2
 else
-  out="${IRIS_MAIN_OUT:-outputs/main}"; episodes="${IRIS_EPISODES:-16}"; act_steps="${IRIS_ACT_STEPS:-1000}"
+  out="${IRIS_MAIN_OUT:-outputs/main}"; episodes="${IRIS_EPISODES:-16}"; act_steps="${IRIS_ACT_STEPS:-1400}"
   bc_steps="${IRIS_BC_STEPS:-400}"; trials="${IRIS_TRIALS:-5}"
 fi
 mkdir -p "$out"

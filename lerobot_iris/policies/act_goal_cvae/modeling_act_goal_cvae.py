@@ -126,9 +126,16 @@ def spatial_softmax(feature_map: Tensor) -> Tensor:
     return keypoints.reshape(n, 2 * c)
 
 
-def image_thumbnail(images: Tensor, size: int = 8) -> Tensor:
-    """A cheap signature of (N, C, H, W) images (their 8 × 8 average-pooled thumbnail) for cache validation."""
-    return F.adaptive_avg_pool2d(images.float(), size).flatten(1)
+def image_thumbnail(images: Tensor, size: int = 16) -> Tensor:
+    """A cheap signature of (N, C, H, W) images for cache validation: their pixels on a size × size grid.
+
+    Sampled, not average-pooled: pooling every frame of a training batch read all of it (a tenth of a training
+    step); the samples still change with any augmentation, crop or edit of the image.
+    """
+    h, w = images.shape[-2:]
+    rows = torch.linspace(0, h - 1, size, device=images.device).round().long()
+    cols = torch.linspace(0, w - 1, size, device=images.device).round().long()
+    return images[..., rows[:, None], cols[None, :]].float().flatten(1)
 
 
 # --------------------------------------------------------------------------------------------------------------------
@@ -141,9 +148,9 @@ class BackboneFeatureCache:
 
     Entries are keyed by ("frame", global dataset index) or ("goal", episode index) inside a namespace `key` that hashes
     the backbone weights, the dataset fingerprint, the camera key and the image size: a changed backbone or dataset gets
-    a fresh cache. Each entry also stores the image's 8 × 8 thumbnail; on a hit the thumbnail of the incoming image is
-    compared with it and the frame is recomputed if it differs (image augmentation, an edited dataset with the same
-    fingerprint), so the cache can never serve features of a different image.
+    a fresh cache. Each entry also stores the image's thumbnail (a grid of its pixels); on a hit the thumbnail of the
+    incoming image is compared with it and the frame is recomputed if it differs (image augmentation, an edited dataset
+    with the same fingerprint), so the cache can never serve features of a different image.
     """
 
     SIGNATURE_ATOL = 1e-4
@@ -580,12 +587,16 @@ class ActGoalCvaePolicy(PreTrainedPolicy):
         # Thumbnails and the images of the misses are taken from the batch's tensors in place: gathering the whole
         # (B, S + 1, 3, 224, 224) batch into one flat copy would cost more than the model's forward pass.
         frame_keys, goal_keys = cache_keys
-        b = history.shape[0]
+        b, t = images.shape[:2]
         keys = [("frame", int(i)) for i in frame_keys.flatten().tolist()]
-        signatures = image_thumbnail(history.reshape(b * s, *history.shape[2:]))
+        # Thumbnails of all T frames at once: `images` is contiguous, so this reshape is a view (of `history`, a
+        # slice, it would be a copy).
+        thumbnails = image_thumbnail(images.reshape(b * t, *images.shape[2:])).unflatten(0, (b, t))
+        signatures = thumbnails[:, :s].flatten(0, 1)
         if goal_images is not None:
             keys += [("goal", int(e)) for e in goal_keys.tolist()]
-            signatures = torch.cat([signatures, image_thumbnail(goal_images)])
+            goal_signatures = thumbnails[:, s] if GOAL_IMAGE_KEY not in batch else image_thumbnail(goal_images)
+            signatures = torch.cat([signatures, goal_signatures])
 
         def encode_at(positions: list[int]) -> Tensor:
             picked = [history[p // s, p % s] if p < b * s else goal_images[p - b * s] for p in positions]
@@ -697,8 +708,8 @@ class ActGoalCvaePolicy(PreTrainedPolicy):
             self._backbone_hash = h.hexdigest()
         return self._backbone_hash
 
-    # Bumped when what a cache file holds changes meaning (2: thumbnails of the images as stored, [0, 1]).
-    FEATURE_CACHE_FORMAT = "2"
+    # Bumped when what a cache file holds changes meaning (3: 16 × 16 pixel samples of the images as stored, [0, 1]).
+    FEATURE_CACHE_FORMAT = "3"
 
     def feature_cache_key(self) -> str:
         parts = [self.backbone_hash(), self._dataset_fingerprint, self.camera_key, str(self.config.image_size)]
