@@ -5,7 +5,7 @@ format transform, ``datasets`` 4.x answers that by fetching the whole rows and t
 ``Column.__getitem__``: "the formatting transform may require all columns"), so a training sample of ACT-CVAE
 (9 observation frames, 15 actions) decoded 34 PNG images where it needs 10. Here each key is read from a one-column
 view of the same dataset (``select_columns``, which keeps the transform): the same tensors, about a third of the
-decoding (``tests/compat/test_dataset_columns.py`` checks both).
+decoding (``tests/policies/test_dataset_columns.py`` checks both).
 
 Applied when ``lerobot_iris`` is imported (LeRobot imports it on every CLI start), only where the installed LeRobot
 has the method this replaces with the signature it expects; ``LEROBOT_IRIS_KEEP_LEROBOT_DATASET_READER=1`` leaves

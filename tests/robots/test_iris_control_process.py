@@ -144,3 +144,17 @@ def test_a_real_time_priority_outside_1_to_99_is_refused(priority):
 
     with pytest.raises(ValueError, match="realtime_priority must be 1-99"):
         IrisConfig(port="/dev/null", realtime_priority=priority)
+
+
+@only_the_process_backend
+def test_from_a_daemonic_process_the_loop_runs_as_a_thread(emulator, make_robot, monkeypatch):
+    import multiprocessing
+    from types import SimpleNamespace
+
+    from lerobot_iris.robots.iris.control_thread import IrisControlThread
+
+    # multiprocessing forbids children of daemonic processes (e.g. a robot built inside a multiprocessing worker).
+    monkeypatch.setattr(multiprocessing, "current_process", lambda: SimpleNamespace(daemon=True))
+    robot = make_robot(emulator.port)
+    robot.connect(calibrate=False)
+    assert isinstance(robot.control, IrisControlThread) and robot.control.running

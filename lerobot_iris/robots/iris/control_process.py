@@ -98,7 +98,9 @@ class IrisControlProcess:
                 raise value
             raise BusConnectionError(
                 f"{label}: the control process did not come up within {START_TIMEOUT_S:.0f} s "
-                f"(exit code {self._process.exitcode})"
+                f"(exit code {self._process.exitcode}; its error, if any, is on stderr). multiprocessing imports the "
+                "main module in the new process: a script that connects the robot needs an "
+                "`if __name__ == '__main__':` guard (or IrisConfig.control_process=False)."
             )
 
     # ---------------------------------------------------------------------------------------- interface

@@ -239,7 +239,7 @@ class IrisControlThread:
         try:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.realtime_priority))  # 0: the calling thread
         except (PermissionError, OSError) as exc:
-            logger.info(
+            logger.warning(
                 "IRIS control loop runs at normal priority (SCHED_FIFO %d refused: %s); grant it with "
                 "`ulimit -r %d` (limits.conf rtprio) or CAP_SYS_NICE for steadier ticks under load",
                 self.realtime_priority,

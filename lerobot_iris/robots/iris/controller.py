@@ -9,9 +9,13 @@ bus lives.
 
 from __future__ import annotations
 
+import logging
+
 from lerobot_iris.control import ImpedanceCommandLoop, IrisCalibration, ShapingParams, Watchdog
 from lerobot_iris.description import JOINT_NAMES
 from lerobot_iris.robots.iris.config_iris import IrisConfig
+
+logger = logging.getLogger(__name__)
 
 
 class BusConnectionError(ConnectionError):
@@ -21,9 +25,14 @@ class BusConnectionError(ConnectionError):
 def start_controller(config: IrisConfig, label: str, calibration: IrisCalibration | None, teach: tuple[bool, float]):
     """A running controller for ``config``: passive and bumpless until the first target. Raises BusConnectionError."""
     if config.control_process:
-        from lerobot_iris.robots.iris.control_process import IrisControlProcess
+        import multiprocessing
 
-        return IrisControlProcess(config, label, calibration, teach)
+        if not multiprocessing.current_process().daemon:
+            from lerobot_iris.robots.iris.control_process import IrisControlProcess
+
+            return IrisControlProcess(config, label, calibration, teach)
+        # A daemonic process may not start children (multiprocessing forbids it): the loop runs as a thread here.
+        logger.warning("%s: connected from a daemonic process; the 200 Hz loop runs as a thread of it", label)
     return start_control_thread(config, label, calibration, teach)
 
 

@@ -2,10 +2,10 @@
 
 ``send_action`` takes six absolute joint targets (rad), validates them, clips them to the joint limits and to
 ``max_relative_target`` around the measured position, and hands them to the 200 Hz control loop, which filters,
-ramps and sends them as impedance commands (:mod:`.control_thread`; it runs in a process of its own by default, see
-:mod:`.controller`). ``get_observation`` returns calibrated joint
-positions, velocities and estimated torques (output side, SI) and the camera frames. Faults on the bus or in a motor
-make the arm safe at once and are raised as :class:`~lerobot_iris.control.SafetyError` on the next call.
+ramps and sends them as impedance commands (:mod:`.control_thread`; by default in a process of its own, see
+:mod:`.controller`). ``get_observation`` returns calibrated joint positions, velocities and estimated torques (output
+side, SI) and the camera frames. Faults on the bus or in a motor make the arm safe at once and are raised as
+:class:`~lerobot_iris.control.SafetyError` on the next call.
 """
 
 from __future__ import annotations
