@@ -83,8 +83,8 @@ def bench_latency(policy: ActGoalCvaePolicy, size: int, steps: int, device: str)
         naive(t)
     policy.reset()
     # Alternating blocks of BLOCK steps, not single calls: a deployment runs one path step after step, and a naive
-    # call between two fast ones evicts the fast path's working set from the CPU caches (measured: about +20 % on
-    # the fast path's median when interleaved call by call). Blocks still cancel slow drift between the two sides.
+    # call between two fast ones evicts the fast path's working set (about 75 MB of weights) from the CPU caches.
+    # Blocks still cancel slow drift between the two sides.
     for start in range(0, steps, BLOCK):
         for name, fn in (("history", fast), ("recompute", naive)):
             for t in range(start, min(start + BLOCK, steps)):
