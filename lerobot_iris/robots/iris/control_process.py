@@ -31,7 +31,7 @@ from typing import Any
 
 from lerobot_iris.control import IrisCalibration, SafetyError
 from lerobot_iris.robots.iris.config_iris import IrisConfig
-from lerobot_iris.robots.iris.control_thread import IrisControlThread
+from lerobot_iris.robots.iris.control_thread import IrisControlThread, damping_only_commands
 from lerobot_iris.robots.iris.controller import BusConnectionError, open_bus, start_control_thread
 
 logger = logging.getLogger(__name__)
@@ -193,13 +193,8 @@ class IrisControlProcess:
 
     def _make_safe_from_here(self, how: str) -> None:
         """The loop is gone: open the bus from this process and send damping only, once. Caller holds the lock."""
-        from lerobot_iris.motors.state import MotorCommand
-
         config = self._config
-        commands = [
-            MotorCommand(mid, kp=0.0, kd=float(kd))
-            for mid, kd in zip(config.motor_ids, config.safe_damping, strict=True)
-        ]
+        commands = damping_only_commands(config.motor_ids, config.safe_damping)
         try:
             bus = open_bus(config, self._label)  # no poll first: a poll is a zero-torque command
             try:

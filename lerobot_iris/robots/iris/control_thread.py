@@ -41,6 +41,7 @@ class ArmState:
     dq: np.ndarray | None  # joint velocities (rad/s)
     tau: np.ndarray | None  # estimated joint torques (N·m)
     mode: str  # "active", "hold", "passive", "teach", "fault"
+    fault: SafetyError | None  # set once the arm was made safe: what happened
 
 
 @dataclass(frozen=True)
@@ -49,6 +50,17 @@ class TickStats:
     duration: LatencyStats  # time a tick's work took (s)
     ticks: int
     overruns: int  # ticks that started later than one period after their deadline
+
+
+def damping_only_commands(motor_ids, damping, raw_positions=None) -> list:
+    """The safe state's commands: kp = 0 and each motor's damping (the position only matters with kp > 0)."""
+    from lerobot_iris.motors.state import MotorCommand
+
+    positions = np.zeros(len(motor_ids)) if raw_positions is None else raw_positions
+    return [
+        MotorCommand(mid, q=float(q), kp=0.0, kd=float(kd))
+        for mid, q, kd in zip(motor_ids, positions, damping, strict=True)
+    ]
 
 
 class IrisControlThread:
@@ -179,14 +191,14 @@ class IrisControlThread:
     def snapshot(self) -> ArmState:
         with self._lock:
             raw_q, raw_dq, raw_tau = self._raw_q.copy(), self._raw_dq.copy(), self._raw_tau.copy()
-            temps, t, mode, cal = self._temps.copy(), self._state_time, self._mode, self.calibration
+            temps, t, mode, cal, fault = self._temps.copy(), self._state_time, self._mode, self.calibration, self._fault
         if cal is None:
             q = dq = tau = None
         else:
             q = cal.raw_to_joints(raw_q)
             dq = motors_to_joints(cal.raw_rates_to_motors(raw_dq))
             tau = motor_torques_to_joints(cal.raw_rates_to_motors(raw_tau))
-        return ArmState(t, raw_q, raw_dq, raw_tau, temps, q, dq, tau, mode)
+        return ArmState(t, raw_q, raw_dq, raw_tau, temps, q, dq, tau, mode, fault)
 
     def stats(self) -> TickStats:
         with self._lock:
@@ -324,10 +336,7 @@ class IrisControlThread:
             return
         with self._lock:
             raw_q = self._raw_q.copy()
-        commands = [
-            self._motor_command(mid, q=float(raw_q[i]), kp=0.0, kd=float(self.safe_damping[i]))
-            for i, mid in enumerate(self.motor_ids)
-        ]
+        commands = damping_only_commands(self.motor_ids, self.safe_damping, raw_q)
         try:
             self.bus.command_all(commands)
         except Exception:  # noqa: BLE001 - the fault is already recorded; this is a best effort on a failing bus

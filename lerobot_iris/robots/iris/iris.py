@@ -169,25 +169,26 @@ class Iris(Robot):
         return self._teach
 
     # ----------------------------------------------------------------------------------- observe and act
-    def _raise_if_faulted(self) -> None:
-        if self.control is not None and self.control.fault is not None:
-            raise self.control.fault
-
-    def measured_joint_positions(self) -> np.ndarray:
-        self._raise_if_faulted()
+    def _state(self):
+        """One snapshot of the arm (one request to the control process), raising the fault it reports, if any."""
         state = self.control.snapshot()
+        if state.fault is not None:
+            raise state.fault
+        return state
+
+    def _joints(self, state) -> np.ndarray:
         if state.q is None:
             raise CalibrationError(f"{self} is not calibrated: run lerobot-calibrate --robot.type=iris first")
         return state.q
 
+    def measured_joint_positions(self) -> np.ndarray:
+        return self._joints(self._state())
+
     @check_if_not_connected
     def get_observation(self) -> dict[str, Any]:
-        self._raise_if_faulted()
-        state = self.control.snapshot()
-        if state.q is None:
-            raise CalibrationError(f"{self} is not calibrated: run lerobot-calibrate --robot.type=iris first")
+        state = self._state()
         obs: dict[str, Any] = {}
-        groups = [(POSITION_KEYS, state.q), (VELOCITY_KEYS, state.dq)]
+        groups = [(POSITION_KEYS, self._joints(state)), (VELOCITY_KEYS, state.dq)]
         if self.config.observe_torque:
             groups.append((TORQUE_KEYS, state.tau))
         for keys, values in groups:
@@ -206,12 +207,12 @@ class Iris(Robot):
 
     @check_if_not_connected
     def send_action(self, action: dict[str, Any]) -> dict[str, float]:
-        self._raise_if_faulted()
+        state = self._state()
         missing = [k for k in POSITION_KEYS if k not in action]
         if missing:
             raise InvalidActionError(f"action lacks {missing}; IRIS expects absolute targets {list(POSITION_KEYS)}")
         target = validate_target([action[k] for k in POSITION_KEYS])
-        measured = self.measured_joint_positions()
+        measured = self._joints(state)
         if self._teach:
             return dict(zip(POSITION_KEYS, map(float, measured), strict=True))  # hand-guided: nothing is commanded
         commanded = self.limits.clip(clip_relative(self.limits.clip(target), measured, self.config.max_relative_target))
