@@ -247,7 +247,7 @@ def test_lerobot_record_kinesthetic_with_a_camera(session):
 def test_lerobot_replay_follows_the_recorded_joints(session):
     actions = getattr(session, "recorded", None)
     if actions is None:
-        pytest.skip("needs the recording of the previous test")
+        pytest.fail("no recorded dataset: test_lerobot_record_kinesthetic_with_a_camera must run (and pass) first")
     session.set_joints(actions[0])  # the operator puts the arm where the take starts
     sampler = Sampler(session)
     t0 = time.perf_counter()
@@ -295,7 +295,7 @@ def tracking_error(times, truth, actions) -> dict[str, float]:
 
 def test_lerobot_train_and_rollout_a_stock_act_policy(session):
     if getattr(session, "recorded", None) is None:
-        pytest.skip("needs the recording")
+        pytest.fail("no recorded dataset: test_lerobot_record_kinesthetic_with_a_camera must run (and pass) first")
     run_cli(
         "lerobot-train",
         f"--dataset.repo_id={REPO_ID}",
