@@ -25,7 +25,7 @@ from lerobot_iris.features import ACTION_NAMES, OBS_GOAL_IMAGE, OBS_WRIST_IMAGE,
 GYM_NAMESPACE = "iris"
 ENTRY_POINT = "lerobot_iris.envs.iris_env:IrisEnv"
 DEFAULT_EPISODE_LENGTH = 450  # 15 s at 30 fps; the expert's moves take 2-12 s, then the arm settles
-STATE_DIM = len(STATE_NAMES)  # joint1..6 .pos, .vel, .torque (the real robot's observation features)
+STATE_DIM = len(STATE_NAMES)  # joint1..6 .pos then .vel, as the real robot reports them (+ .torque with observe_torque)
 ACTION_DIM = len(ACTION_NAMES)  # joint1..6 .pos, absolute targets
 
 

@@ -102,21 +102,11 @@ class PolicyMethod:
     closed_loop = True
 
     def __init__(self, name: str, checkpoint: str | Path, device: str = "cpu"):
-        from lerobot.policies.factory import get_policy_class, make_pre_post_processors
-
-        from lerobot_iris.policies.loading import read_policy_type
+        from lerobot_iris.policies.loading import load_policy_and_processors
 
         self.name = name
         self.checkpoint = Path(checkpoint)
-        policy_class = get_policy_class(read_policy_type(self.checkpoint))
-        self.policy = policy_class.from_pretrained(self.checkpoint)
-        self.policy.config.device = device
-        self.policy.to(device).eval()
-        self.preprocessor, self.postprocessor = make_pre_post_processors(
-            self.policy.config,
-            pretrained_path=str(self.checkpoint),
-            preprocessor_overrides={"device_processor": {"device": device}},
-        )
+        self.policy, self.preprocessor, self.postprocessor = load_policy_and_processors(self.checkpoint, device)
         self.latencies: list[float] = []
         self.note = ""
         self.task = ""
