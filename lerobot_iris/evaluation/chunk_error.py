@@ -86,10 +86,10 @@ def policy_chunk_error(
     from lerobot_iris.compat import dataset_columns
     from lerobot_iris.policies.loading import load_policy_and_processors
 
-    dataset_columns.apply()  # a sample reads 10 frames, not 34 (see the module)
+    dataset_columns.apply()  # a windowed sample then decodes its 10 frames, not 34 (see that module)
     policy, preprocessor, postprocessor = load_policy_and_processors(checkpoint, device)
     config = policy.config
-    if ACTION not in config.output_features or config.chunk_size < 1:
+    if ACTION not in config.output_features or getattr(config, "chunk_size", 0) < 1:
         raise ValueError(f"{checkpoint} does not predict action chunks")
     meta = LeRobotDatasetMetadata(repo_id, root=dataset_root)
     dataset = LeRobotDataset(
@@ -98,7 +98,7 @@ def policy_chunk_error(
     picked = np.random.default_rng(seed).choice(len(dataset), size=min(samples, len(dataset)), replace=False)
     # The current frame's position in the observation window (delta 0), whatever the policy's history length.
     now = config.observation_delta_indices.index(0) if config.observation_delta_indices else None
-    joints = config.action_feature.shape[0]
+    joints = config.action_feature.shape[0]  # absolute joint targets: the first entries of observation.state
 
     q_now, target, predicted, valid = [], [], [], []
     for start in range(0, len(picked), batch_size):
