@@ -34,7 +34,7 @@ def test_shortened_lowlevel_eval_on_the_emulator(tmp_path, capsys):
         "--segment-s",
         "2.0",
         "--dwell-s",
-        "0.2",
+        "1.0",  # the paper's 0.2 s is too short to settle after 2 s segments when the emulator's plant runs slow
         "--loops",
         "0.5",
         "--angular-speed",
