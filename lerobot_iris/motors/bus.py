@@ -377,6 +377,7 @@ class GoM8010Bus:
         deadline = time.perf_counter() + self.config.timeout_s
         timed_out = False
         crc_error: CRCError | None = None
+        wrong_id: MotorIdMismatchError | None = None
         while True:
             need = self._scan(buf, sent, c)
             if need == 0:
@@ -393,9 +394,14 @@ class GoM8010Bus:
                         return None, BusReplyError(f"motor {motor_id}: corrupt reply ({e})", motor_id, e)
                     continue
                 if fb.id != motor_id:
+                    # Another motor's frame: most often its late reply to a request that timed out just before.
+                    # Skip it and keep listening for ours; if ours never comes, the mismatch is the error.
                     c.wrong_id += 1
-                    e = MotorIdMismatchError(f"reply must come from motor {motor_id}, got one from motor {fb.id}")
-                    return None, BusReplyError(f"motor {motor_id}: {e}", motor_id, e)
+                    wrong_id = MotorIdMismatchError(
+                        f"reply must come from motor {motor_id}, got one from motor {fb.id}"
+                    )
+                    del buf[:FEEDBACK_LENGTH]
+                    continue
                 return fb, None
             if timed_out or time.perf_counter() > deadline:
                 break
@@ -411,6 +417,8 @@ class GoM8010Bus:
                 f"got {len(buf)}",
                 motor_id,
             )
+        if wrong_id is not None:
+            return None, BusReplyError(f"motor {motor_id}: {wrong_id}", motor_id, wrong_id)
         if crc_error is not None:
             return None, BusReplyError(f"motor {motor_id}: corrupt reply ({crc_error})", motor_id, crc_error)
         c.timeouts += 1

@@ -3,18 +3,22 @@
     iris-emulator --link /tmp/iris-bus              # then open /tmp/iris-bus with GoM8010Bus
     iris-emulator --link /tmp/iris-bus --plant independent --socket 5555 --fault-rate 0.01
 
-Prints exactly one line when ready, serves until SIGINT/SIGTERM, then removes the symlink.
+Prints one line when ready, serves until SIGINT/SIGTERM, prints one stats line (``iris-emulator stats {json}``: the
+simulated time, the real-time factor, the physics overruns), then removes the symlink.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import signal
 import sys
 import threading
 
 from lerobot_iris.motors.emulator import EmulatorConfig, MotorEmulator
+
+STATS_PREFIX = "iris-emulator stats "
 
 
 def _floats(text: str) -> tuple[float, ...]:
@@ -88,6 +92,13 @@ def main(argv: list[str] | None = None) -> int:
             if emu.error is not None:
                 print(f"iris-emulator: server thread failed: {emu.error!r}", file=sys.stderr)
                 return 1
+        # One line a caller can parse: how faithfully the plant kept to the wall clock the driver commands by.
+        stats = {
+            "sim_time_s": emu.sim_time,
+            "real_time_factor": emu.real_time_factor(),
+            "physics_overruns": emu.physics_overruns,
+        }
+        print(f"{STATS_PREFIX}{json.dumps(stats)}", flush=True)
     return 0
 
 

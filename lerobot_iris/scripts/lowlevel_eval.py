@@ -7,6 +7,8 @@ is always reconstructed from the encoder readings (forward kinematics of the obs
 - Repeatability: K cycles through four joint-space waypoints (start, WP2, WP3, WP4) with cosine interpolation and a
   dwell at each; per waypoint, E_rep = mean over the K visits of the distance of the end-effector position to the
   visits' centroid (mm). Paper (K = 10, 6 s segments, 0.2 s dwell): 0.25 / 0.15 / 0.04 / 0.20 mm, max 0.66 mm.
+  With ``--rest-mm D`` each visit is measured once the arm is also at rest (it moved < D mm over 0.1 s): on a loaded
+  machine, where commands go out late or the emulated plant falls behind, a fixed dwell measures the load instead.
 - Circle tracking: a vertical circle (centre (0, 0.3, 0.5) m, radius 0.1 m, in the x-z plane, 0.5 rad/s, two loops),
   IK per command sample (damped least squares, warm-started from the previous solution, position only); RMSE and
   maximum of the measured vs commanded end-effector position (cm). Paper: RMSE 1.53 cm, max 2.10 cm.
@@ -14,9 +16,10 @@ is always reconstructed from the encoder readings (forward kinematics of the obs
 The waypoints are this project's choice (the paper does not list them): four well-separated poses in front of the
 arm, within every joint's limits, reachable at the ramp's speeds.
 
-    iris-lowlevel-eval --emulator --out lowlevel.json                  # self-contained, on the MuJoCo arm emulator
-    iris-lowlevel-eval --emulator --cycles 3 --segment-s 1.5 --loops 1  # a quick run
-    iris-lowlevel-eval --robot.port=/dev/ttyUSB0 --robot.id=iris        # the real arm (homed with lerobot-calibrate)
+    iris-lowlevel-eval --emulator --out lowlevel.json                    # self-contained, on the MuJoCo arm emulator
+    iris-lowlevel-eval --emulator --rest-mm 0.05 --out lowlevel.json     # each visit measured at rest (loaded machine)
+    iris-lowlevel-eval --emulator --cycles 3 --segment-s 1.5 --loops 1   # a quick run
+    iris-lowlevel-eval --robot.port=/dev/ttyUSB0 --robot.id=iris          # the real arm (homed with lerobot-calibrate)
 """
 
 from __future__ import annotations
@@ -56,6 +59,10 @@ WAYPOINTS = np.array(
         [0.25, 0.70, 0.20, 0.35, -0.30, 0.10],
     ]
 )
+# The window over which --rest-mm judges the arm at rest (at 50 Hz: 6 readings).
+REST_WINDOW_S = 0.1
+# Below this real-time factor the emulator's figures are flagged in the report as slowed down by the machine.
+SLOW_EMULATOR_FACTOR = 0.95
 CIRCLE_CENTRE = np.array([0.0, 0.3, 0.5])
 CIRCLE_RADIUS = 0.1
 # The IK seed of the circle's first point: leaning toward +y (negative shoulder and elbow pitch), the branch with the
@@ -74,6 +81,11 @@ class EvalSettings:
     angular_speed: float = 0.5  # rad/s around the circle
     approach_s: float = 6.0  # cosine move from wherever the arm is to a study's first pose
     settle_s: float = 1.0
+    # None: measure at the end of the dwell, as the paper does. A distance (mm): after the dwell, hold the waypoint
+    # until the end effector moves less than this over one REST_WINDOW_S window (at most rest_timeout_s), so that a
+    # stalled command stream or a slowed plant is not measured as poor repeatability.
+    rest_mm: float | None = None
+    rest_timeout_s: float = 5.0
 
 
 def cosine_blend(q0: np.ndarray, q1: np.ndarray, s: float) -> np.ndarray:
@@ -89,6 +101,11 @@ class Commander:
         from lerobot_iris.robots.iris.iris import POSITION_KEYS
 
         self.robot, self.period, self.keys = robot, 1.0 / rate_hz, POSITION_KEYS
+        self.lateness_s: list[float] = []  # per command: how long after its scheduled time it went out
+
+    def lateness_ms(self) -> dict:
+        late = np.array(self.lateness_s) * 1e3 if self.lateness_s else np.zeros(1)
+        return {"p50": float(np.percentile(late, 50)), "p99": float(np.percentile(late, 99)), "max": float(late.max())}
 
     def measured(self) -> np.ndarray:
         obs = self.robot.get_observation()
@@ -110,6 +127,7 @@ class Commander:
             target = np.asarray(target_at(t), dtype=float)
             self.robot.send_action({key: float(v) for key, v in zip(self.keys, target, strict=True)})
             times.append(time.perf_counter() - t0)
+            self.lateness_s.append(max(0.0, times[-1] - t))
             targets.append(target)
             measured.append(q)
             k += 1
@@ -127,11 +145,27 @@ class Commander:
             self.run(0.2, lambda t: q_goal)
         return self.measured()
 
+    def hold_until_at_rest(self, q_goal: np.ndarray, kin, rest_mm: float, timeout_s: float) -> tuple[float, bool]:
+        """Hold ``q_goal`` until the end effector moves less than ``rest_mm`` over one window; (time held, at rest)."""
+        start = time.perf_counter()
+        while True:
+            _, _, measured = self.run(REST_WINDOW_S, lambda t: q_goal)
+            points = np.array([kin.position(q) for q in measured])
+            spread_mm = float(np.linalg.norm(points - points[0], axis=1).max() * 1000.0)
+            held = time.perf_counter() - start
+            if spread_mm < rest_mm:
+                return held, True
+            if held >= timeout_s:
+                return held, False
+
 
 def repeatability(commander: Commander, kin, settings: EvalSettings, progress=None) -> dict:
-    """K cycles start -> WP2 -> WP3 -> WP4 -> start; the arm is measured at the end of each dwell."""
+    """K cycles start -> WP2 -> WP3 -> WP4 -> start; the arm is measured at the end of each dwell (and at rest, when
+    ``settings.rest_mm`` is set)."""
     commander.move_to(WAYPOINTS[0], settings.approach_s, settings.settle_s)
     visits: dict[str, list[np.ndarray]] = {name: [] for name in WAYPOINT_NAMES}
+    rest_holds_s: list[float] = []
+    not_at_rest = 0
     order = [1, 2, 3, 0]  # every cycle ends back at the start, which is measured last
     for _ in range(settings.cycles):
         current = 0
@@ -139,6 +173,10 @@ def repeatability(commander: Commander, kin, settings: EvalSettings, progress=No
             q0, q1 = WAYPOINTS[current], WAYPOINTS[index]
             commander.run(settings.segment_s, lambda t, q0=q0, q1=q1: cosine_blend(q0, q1, t / settings.segment_s))
             commander.run(settings.dwell_s, lambda t, q1=q1: q1)
+            if settings.rest_mm is not None:
+                held, at_rest = commander.hold_until_at_rest(q1, kin, settings.rest_mm, settings.rest_timeout_s)
+                rest_holds_s.append(held)
+                not_at_rest += not at_rest
             visits[WAYPOINT_NAMES[index]].append(kin.position(commander.measured()))
             current = index
         if progress is not None:
@@ -149,11 +187,15 @@ def repeatability(commander: Commander, kin, settings: EvalSettings, progress=No
         d = np.linalg.norm(p - p.mean(axis=0), axis=1) * 1000.0
         per_waypoint[name] = float(d.mean())
         max_dev = max(max_dev, float(d.max()))
-    return {
+    results = {
         "repeatability_mm": per_waypoint,
         "repeatability_max_mm": max_dev,
         "positions_m": {name: np.array(p).tolist() for name, p in visits.items()},
     }
+    if settings.rest_mm is not None:
+        results["rest_hold_s"] = {"mean": float(np.mean(rest_holds_s)), "max": float(np.max(rest_holds_s))}
+        results["visits_not_at_rest"] = not_at_rest
+    return results
 
 
 def circle_point(t: float, angular_speed: float) -> np.ndarray:
@@ -201,9 +243,19 @@ def circle_tracking(commander: Commander, kin, settings: EvalSettings) -> dict:
 
 
 # ------------------------------------------------------------------------------------------------- emulator
+@dataclass
+class EmulatorRun:
+    """The emulator subprocess as the eval sees it: the port to open, and its stats once it has stopped."""
+
+    port: str
+    stats: dict | None = None
+
+
 @contextmanager
 def emulator_process(plant: str = "arm"):
-    """``iris-emulator`` in a subprocess on a pty symlink in a temporary folder; yields the port."""
+    """``iris-emulator`` in a subprocess on a pty symlink in a temporary folder; yields an :class:`EmulatorRun`."""
+    from lerobot_iris.scripts.emulator import STATS_PREFIX
+
     with tempfile.TemporaryDirectory(prefix="iris-lowlevel-") as tmp:
         link = str(Path(tmp) / "iris-bus")
         cmd = [sys.executable, "-m", "lerobot_iris.scripts.emulator", "--link", link, "--plant", plant]
@@ -211,6 +263,7 @@ def emulator_process(plant: str = "arm"):
         log_path = Path(tmp) / "emulator.log"
         log = open(log_path, "w")  # noqa: SIM115 - closed in finally, after the process is gone
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=log, text=True)
+        run = EmulatorRun(link)
         try:
             ready, _, _ = select.select([proc.stdout], [], [], 120)
             line = proc.stdout.readline() if ready else ""
@@ -218,14 +271,18 @@ def emulator_process(plant: str = "arm"):
                 proc.kill()
                 raise RuntimeError(f"iris-emulator did not start: {line!r} {log_path.read_text()[-2000:]}")
             logger.info("%s", line.strip())
-            yield link
+            yield run
         finally:
             proc.send_signal(signal.SIGTERM)
             try:
-                proc.wait(timeout=30)
+                remaining, _ = proc.communicate(timeout=30)
             except subprocess.TimeoutExpired:
                 proc.kill()
+                remaining = ""
             log.close()
+            for out_line in remaining.splitlines():
+                if out_line.startswith(STATS_PREFIX):
+                    run.stats = json.loads(out_line.removeprefix(STATS_PREFIX))
 
 
 # --------------------------------------------------------------------------------------------------- report
@@ -244,6 +301,19 @@ def format_report(results: dict) -> str:
     if "circle_rmse_cm" in results:
         lines.append(f"{'circle RMSE (cm)':<34}{results['circle_rmse_cm']:>12.3f}{PAPER['circle_rmse_cm']:>10.2f}")
         lines.append(f"{'circle max (cm)':<34}{results['circle_max_cm']:>12.3f}{PAPER['circle_max_cm']:>10.2f}")
+    if results.get("visits_not_at_rest"):
+        lines.append(f"note: {results['visits_not_at_rest']} waypoint visits were still moving when measured")
+    if "command_lateness_ms" in results:
+        late = results["command_lateness_ms"]
+        lines.append(f"{'command lateness p99 / max (ms)':<34}{f'{late["p99"]:.0f} / {late["max"]:.0f}':>12}")
+    factor = results.get("emulator", {}).get("real_time_factor")
+    if factor is not None:
+        lines.append(f"{'emulator real-time factor':<34}{factor:>12.3f}")
+        if factor < SLOW_EMULATOR_FACTOR:
+            lines.append(
+                f"note: the emulated arm ran at {factor:.2f}x real time (a loaded machine), so it had less simulated "
+                "time to settle and track than the commands gave it: these figures are worse than the model's"
+            )
     return "\n".join(lines)
 
 
@@ -266,6 +336,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--angular-speed", type=float, default=EvalSettings.angular_speed, help="rad/s on the circle")
     p.add_argument("--approach-s", type=float, default=EvalSettings.approach_s)
     p.add_argument("--settle-s", type=float, default=EvalSettings.settle_s)
+    p.add_argument(
+        "--rest-mm",
+        type=float,
+        default=None,
+        help="after each dwell, hold until the end effector moves less than this (mm) over 0.1 s; default: measure "
+        "at the end of the dwell (the paper's protocol)",
+    )
+    p.add_argument("--rest-timeout-s", type=float, default=EvalSettings.rest_timeout_s, help="at most this long")
     p.add_argument("--skip-repeatability", action="store_true")
     p.add_argument("--skip-circle", action="store_true")
     p.add_argument("--out", type=Path, help="write the figures (and the raw positions) as JSON")
@@ -300,7 +378,10 @@ def _plot(results: dict, path: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.rest_mm is not None and args.rest_mm <= 0:
+        parser.error(f"--rest-mm must be > 0, got {args.rest_mm}")
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING)
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     from tqdm import tqdm
@@ -317,14 +398,18 @@ def main(argv: list[str] | None = None) -> int:
         angular_speed=args.angular_speed,
         approach_s=args.approach_s,
         settle_s=args.settle_s,
+        rest_mm=args.rest_mm,
+        rest_timeout_s=args.rest_timeout_s,
     )
     kin = IrisKinematics()
     results: dict = {"settings": vars(settings) | {"emulator": args.emulator}, "paper": PAPER}
+    emulator: EmulatorRun | None = None
     with ExitStack() as stack:
         calibration_dir = args.calibration_dir
         port = args.port
         if args.emulator:
-            port = stack.enter_context(emulator_process(args.plant))
+            emulator = stack.enter_context(emulator_process(args.plant))
+            port = emulator.port
             calibration_dir = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="iris-cal-")))
         robot = Iris(IrisConfig(port=port, id=args.robot_id, calibration_dir=calibration_dir))
         robot.connect(calibrate=not args.emulator)
@@ -337,6 +422,7 @@ def main(argv: list[str] | None = None) -> int:
                 results |= repeatability(commander, kin, settings, bar)
         if not args.skip_circle:
             results |= circle_tracking(commander, kin, settings)
+        results["command_lateness_ms"] = commander.lateness_ms()
         stats = robot.control_stats()
         results["tick_period_ms"] = {
             "p50": stats.period.p50 * 1e3,
@@ -345,6 +431,8 @@ def main(argv: list[str] | None = None) -> int:
             "overruns": stats.overruns,
         }
         commander.move_to(np.zeros(6), settings.approach_s, 0.5)  # back upright before the motors go limp
+    if emulator is not None and emulator.stats is not None:
+        results["emulator"] = emulator.stats
     print(format_report(results))
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -327,17 +327,12 @@ REPLY_2 = encode_feedback(2, 0, 0.0, 0.0, 6.33, 40)
         (b"\xfd\x00\xfd" + REPLY_2, "header_errors"),  # lone FD bytes that are not a header
         (b"\xfd\xee" + b"\x00" * 14 + REPLY_2, "crc_errors"),  # a false header, then the real reply
         (encode_command(2, 0, 0, 0, 0, 0, 0) + REPLY_2, "echoes"),  # our own command echoed back
-        (encode_feedback(1, 0, 0, 0, 0, 30) + REPLY_2, None),  # another motor's reply: rejected, no retry here
+        (encode_feedback(1, 0, 0, 0, 0, 30) + REPLY_2, "wrong_id"),  # a late reply of another motor, then ours
     ],
-    ids=["junk", "lone-fd", "false-header", "echo", "wrong-id"],
+    ids=["junk", "lone-fd", "false-header", "echo", "late-reply-of-another-motor"],
 )
 def test_resync_on_the_reply_header(stream, counter):
     bus = _fake_bus([stream])
-    if counter is None:
-        with pytest.raises(BusReplyError):
-            bus.passive(2)
-        assert bus.counters(2).wrong_id == 1
-        return
     s = bus.passive(2)
     assert s.motor_id == 2 and s.q == pytest.approx(1.0, abs=Q_LSB_OUT) and s.temperature == 40
     assert getattr(bus.counters(2), counter) >= 1

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import select
 import signal
@@ -13,6 +14,7 @@ import pytest
 
 from lerobot_iris.motors import MotorCommand
 from lerobot_iris.motors.bus import GoM8010Bus
+from lerobot_iris.scripts.emulator import STATS_PREFIX
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -63,7 +65,12 @@ def test_cli_serves_on_a_symlink_until_sigterm(tmp_path, plant):
         rc = _terminate(proc)
     assert rc == 0, proc.stderr.read()
     assert not link.exists() and not link.is_symlink()
-    assert proc.stdout.read() == ""  # exactly one line on stdout
+    # After the ready line, exactly one more: the stats of a plant that ran. The factor is only bounded: a loaded
+    # machine may slow the plant, and over a run this short the first step (taken at once) weighs a few percent.
+    rest = proc.stdout.read().splitlines()
+    assert len(rest) == 1 and rest[0].startswith(STATS_PREFIX), rest
+    stats = json.loads(rest[0].removeprefix(STATS_PREFIX))
+    assert stats["sim_time_s"] > 0 and 0 < stats["real_time_factor"] < 1.5 and stats["physics_overruns"] >= 0
 
 
 def test_cli_socket_and_random_faults():

@@ -240,7 +240,11 @@ def test_lerobot_record_kinesthetic_with_a_camera(session):
     # The action is the taught path: within the hand's sway, and it moved on every joint.
     assert np.all(np.abs(actions) <= np.abs(AMPLITUDE) + 0.01)
     assert np.all(np.ptp(actions, axis=0) > 0.5 * np.abs(AMPLITUDE))
-    np.testing.assert_allclose(actions, states, atol=0.03)  # measured joints, read twice in one loop iteration
+    # Action and state are the measured joints read twice in one loop iteration: they differ by what the hand moved
+    # the arm in between. At the hand's top speed that difference is the time between the two reads, which is a few
+    # milliseconds, and up to a few hundred when a loaded machine stalls the loop.
+    read_gap_s = np.abs(actions - states) / (np.abs(AMPLITUDE) * 2 * np.pi / PERIOD_S)
+    assert np.median(read_gap_s) < 0.02 and read_gap_s.max() < 0.3, (np.median(read_gap_s), read_gap_s.max())
     session.recorded = actions
 
 

@@ -35,6 +35,9 @@ logger = logging.getLogger(__name__)
 
 # Faults drawn by ``fault_rate``: the reply-level ones (persistent faults would end a soak, not test it).
 _RANDOM_FAULTS = tuple(FaultKind)
+# How far the physics thread may fall behind the wall clock and still catch up in a burst (at ~50 µs a step, 0.25 s of
+# debt costs ~12 ms). Beyond it the debt is dropped and counted in ``physics_overruns``.
+MAX_CATCH_UP_S = 0.25
 
 
 @dataclass
@@ -122,6 +125,7 @@ class MotorEmulator:
         self.frames_rejected = 0
         self.replies_sent = 0
         self.physics_overruns = 0
+        self._physics_started: float | None = None
         self.error: BaseException | None = None  # an exception that killed a server thread, surfaced to tests
 
     # ------------------------------------------------------------------ life cycle
@@ -263,20 +267,37 @@ class MotorEmulator:
             self._dq = self.plant.motor_velocities()
             self.sim_time = t + self.plant.dt
 
+    def real_time_factor(self) -> float | None:
+        """Simulated seconds per wall-clock second since the physics thread started (None before it has).
+
+        Below 1, the emulated arm moved in slow motion compared with the commands the driver timed by the wall clock:
+        figures measured on it (settling, tracking) are then worse than the model's.
+        """
+        if self._physics_started is None:
+            return None
+        elapsed = time.perf_counter() - self._physics_started
+        return self.sim_time / elapsed if elapsed > 0 else None
+
     def _physics_loop(self) -> None:
         dt = self.plant.dt
         perf = time.perf_counter
-        next_t = perf()
+        self._physics_started = next_t = perf()
         while not self._stop.is_set():
             self._step()
             next_t += dt
             slack = next_t - perf()
             if slack > 0:
                 time.sleep(slack)
-            elif slack < -0.05:
-                # Too far behind (a loaded CI core): drop the debt rather than run a burst of catch-up steps.
+            elif slack < -MAX_CATCH_UP_S:
+                # Stalled for longer than a catch-up burst should cover (a suspended process): drop the debt, counted.
                 self.physics_overruns += 1
                 next_t = perf()
+            else:
+                # Behind by less: step again at once. A burst of catch-up steps is what keeps simulated time on the
+                # wall clock when a loaded core delays this thread; the motors' own PD runs inside each step, so the
+                # burst is physically what the arm would have done, with the commands it had. sleep(0) hands the
+                # GIL to the bus thread between steps, so that replies do not wait for the burst to end.
+                time.sleep(0)
 
     # ------------------------------------------------------------------ bus
     def _serve(self, transport: Transport) -> None:
