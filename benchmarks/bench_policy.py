@@ -52,6 +52,7 @@ def sync(device: str) -> None:
 
 
 BLOCK = 10  # latency steps per side before switching to the other
+TRAIN_WARMUP_STEPS = 2  # training steps per side that are run but not timed
 
 
 def bench_latency(policy: ActGoalCvaePolicy, size: int, steps: int, device: str) -> dict:
@@ -90,7 +91,8 @@ def bench_latency(policy: ActGoalCvaePolicy, size: int, steps: int, device: str)
             for t in range(start, min(start + BLOCK, steps)):
                 sync(device)
                 t0 = time.perf_counter()
-                fn(t)
+                with torch.inference_mode():  # as lerobot-eval and lerobot-rollout call select_action
+                    fn(t)
                 sync(device)
                 times[name].append(time.perf_counter() - t0)
     med = {k: statistics.median(v) * 1e3 for k, v in times.items()}
@@ -156,7 +158,7 @@ def bench_training(size: int, batch_size: int, steps: int, device: str) -> dict:
             loss.backward()
             optims[name].step()
             sync(device)
-            if i >= 2:  # skip warm-up
+            if i >= TRAIN_WARMUP_STEPS:
                 times[name].append(time.perf_counter() - t0)
     for name, ts in times.items():
         results[f"train_samples_per_s_{name}"] = batch_size / statistics.median(ts)
@@ -175,6 +177,10 @@ def main() -> None:
     parser.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
     parser.add_argument("--out", default=None, help="write the results as JSON here")
     args = parser.parse_args()
+    if args.latency_steps < 1:
+        parser.error(f"--latency-steps must be at least 1, got {args.latency_steps}")
+    if args.train_steps <= TRAIN_WARMUP_STEPS:
+        parser.error(f"--train-steps must exceed the {TRAIN_WARMUP_STEPS} untimed warm-up steps: {args.train_steps}")
     if args.threads:
         torch.set_num_threads(args.threads)
 
