@@ -35,9 +35,11 @@ class ChunkErrorReport:
 
     def format(self) -> str:
         r2 = self.displacement_r2
+        # Data in which nothing moves has no hold error to compare with: say so rather than divide by zero.
+        ratio = f"ratio {self.rmse / self.hold_rmse:.2f}" if self.hold_rmse > 0 else "the data does not move"
         return (
             f"{self.samples} chunks: RMS error {self.rmse:.4f} rad (holding still: {self.hold_rmse:.4f} rad, "
-            f"ratio {self.rmse / self.hold_rmse:.2f}); displacement R² {r2[0]:.2f} at h = 1, "
+            f"{ratio}); displacement R² {r2[0]:.2f} at h = 1, "
             f"{r2[len(r2) // 2]:.2f} at h = {len(r2) // 2 + 1}, {r2[-1]:.2f} at h = {len(r2)}"
         )
 

@@ -50,6 +50,15 @@ def test_padded_steps_are_ignored_and_a_half_way_prediction_scores_between():
     assert np.allclose(report.displacement_r2, 0.75, atol=0.05)  # 1 - 0.25 * Σd² / Σ(d - mean)², mean ≈ 0
 
 
+def test_data_that_does_not_move_is_reported_not_divided_by():
+    q_now = np.zeros((4, 2))
+    target = np.zeros((4, 3, 2))
+    report = summarize_chunks(q_now, target, target + 0.1, np.ones((4, 3), dtype=bool))
+    assert report.hold_rmse == 0.0 and report.rmse == pytest.approx(0.1)
+    assert np.isnan(report.displacement_r2).all()
+    assert "the data does not move" in report.format()
+
+
 def test_mismatched_shapes_and_chunks_without_a_valid_step_are_refused():
     q_now, target, valid = synthetic_chunks()
     with pytest.raises(ValueError, match="shapes"):
