@@ -6,6 +6,7 @@ import math
 import os
 import subprocess
 import sys
+import time
 
 import pytest
 import serial
@@ -18,6 +19,7 @@ from lerobot_iris.motors.emulator import (
     IndependentMotorsPlant,
     MotorEmulator,
 )
+from lerobot_iris.motors.emulator.server import MAX_CATCH_UP_S
 
 TEST_TIMEOUT_S = 0.05
 R = 6.33
@@ -170,6 +172,28 @@ def test_realtime_physics_thread_moves_the_motor():
                 break
         assert s.q == pytest.approx(0.8, abs=1e-3)
         assert emu.sim_time > 0
+
+
+def test_a_stalled_physics_thread_catches_up_and_a_long_stall_is_counted():
+    """Holding the plant lock stalls the physics thread as a busy core would. A short stall is caught up (simulated
+    time back on the wall clock, no overrun); one longer than MAX_CATCH_UP_S is dropped and counted."""
+    with MotorEmulator(plant="independent", pty=False, socket_port=0) as emu:
+        while emu.real_time_factor() is None:
+            time.sleep(0.01)
+        with emu._plant_lock:
+            stalled_at = emu.sim_time
+            time.sleep(0.1)
+        time.sleep(0.2)
+        assert emu.physics_overruns == 0
+        # Caught up: over the 0.3 s since the stall began, about 0.3 s was simulated (not the 0.2 s after it).
+        assert emu.sim_time - stalled_at > 0.25
+        with emu._plant_lock:
+            time.sleep(MAX_CATCH_UP_S + 0.3)
+        deadline = time.monotonic() + 5.0
+        while emu.physics_overruns == 0 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert emu.physics_overruns >= 1
+        assert emu.real_time_factor() < 1.0
 
 
 def test_config_validation():
