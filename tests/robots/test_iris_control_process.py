@@ -42,7 +42,7 @@ def test_the_loop_runs_in_a_process_of_its_own_that_ends_with_disconnect(robot):
     pid = robot.control.pid
     assert pid != os.getpid() and robot.control.running
     drive(robot, [0.2] * 6, 0.2)
-    assert robot.control_stats().ticks > 20
+    wait_until(lambda: robot.control_stats().ticks > 20, timeout=10.0, what="20 ticks of the control process")
     robot.disconnect()
     wait_until(lambda: not _alive(pid), timeout=3.0, what="the control process to end")
 
