@@ -41,6 +41,8 @@ from pathlib import Path
 
 import numpy as np
 
+from lerobot_iris.motors.state import LatencyRing, LatencyStats
+
 logger = logging.getLogger(__name__)
 
 PAPER = {
@@ -101,11 +103,9 @@ class Commander:
         from lerobot_iris.robots.iris.iris import POSITION_KEYS
 
         self.robot, self.period, self.keys = robot, 1.0 / rate_hz, POSITION_KEYS
-        self.lateness_s: list[float] = []  # per command: how long after its scheduled time it went out
-
-    def lateness_ms(self) -> dict:
-        late = np.array(self.lateness_s) * 1e3 if self.lateness_s else np.zeros(1)
-        return {"p50": float(np.percentile(late, 50)), "p99": float(np.percentile(late, 99)), "max": float(late.max())}
+        # Per command: how long after its scheduled time it went out. Room for a full default run (~15,000
+        # commands), summarised like the 200 Hz loop's tick periods.
+        self.lateness = LatencyRing(1 << 16)
 
     def measured(self) -> np.ndarray:
         obs = self.robot.get_observation()
@@ -127,7 +127,7 @@ class Commander:
             target = np.asarray(target_at(t), dtype=float)
             self.robot.send_action({key: float(v) for key, v in zip(self.keys, target, strict=True)})
             times.append(time.perf_counter() - t0)
-            self.lateness_s.append(max(0.0, times[-1] - t))
+            self.lateness.add(max(0.0, times[-1] - t))
             targets.append(target)
             measured.append(q)
             k += 1
@@ -286,6 +286,10 @@ def emulator_process(plant: str = "arm"):
 
 
 # --------------------------------------------------------------------------------------------------- report
+def latency_ms(stats: LatencyStats) -> dict:
+    return {"p50": stats.p50 * 1e3, "p99": stats.p99 * 1e3, "max": stats.max * 1e3}
+
+
 def format_report(results: dict) -> str:
     lines = ["", "IRIS low-level evaluation (paper §VI-A)", f"{'metric':<34}{'measured':>12}{'paper':>10}"]
     if "repeatability_mm" in results:
@@ -422,14 +426,9 @@ def main(argv: list[str] | None = None) -> int:
                 results |= repeatability(commander, kin, settings, bar)
         if not args.skip_circle:
             results |= circle_tracking(commander, kin, settings)
-        results["command_lateness_ms"] = commander.lateness_ms()
+        results["command_lateness_ms"] = latency_ms(commander.lateness.stats())
         stats = robot.control_stats()
-        results["tick_period_ms"] = {
-            "p50": stats.period.p50 * 1e3,
-            "p99": stats.period.p99 * 1e3,
-            "max": stats.period.max * 1e3,
-            "overruns": stats.overruns,
-        }
+        results["tick_period_ms"] = latency_ms(stats.period) | {"overruns": stats.overruns}
         commander.move_to(np.zeros(6), settings.approach_s, 0.5)  # back upright before the motors go limp
     if emulator is not None and emulator.stats is not None:
         results["emulator"] = emulator.stats
