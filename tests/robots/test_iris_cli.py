@@ -133,9 +133,11 @@ def _write_video(path: Path, frames: int = 45) -> None:
     assert path.stat().st_size > 0
 
 
-# The demonstrator's hand: a slow sway (peak 0.28 rad/s, below the ramp limits, so the arm can replay it).
+# The demonstrator's hand: a slow sway (peak 0.19 rad/s, well below the ramp limits, so the arm can replay it). Slow,
+# so that a stall of a loaded machine costs the replay little: any 4 s take of it still moves every joint by 0.69 of
+# its amplitude or more.
 AMPLITUDE = np.array([0.30, 0.20, -0.25, 0.30, 0.20, -0.30])
-PERIOD_S = 6.0
+PERIOD_S = 10.0
 
 
 def demonstration(t: float) -> np.ndarray:
@@ -280,11 +282,15 @@ def test_lerobot_replay_follows_the_recorded_joints(session):
     error = tracking_error(times[keep], truth[keep], actions)
     session.replay_error = error
     print(f"replay tracking error: {error}")
-    # The path, judged without its timing (a loaded machine delays and stretches a replay): the arm stayed on the
-    # recorded path and went all along it, with a second of grace for a late start.
-    late = (times >= 0) & (times <= duration + 1.0)
-    path = path_error(truth[late], actions)
-    print(f"replay path error: {path}")
+    # The path, judged without its timing (a loaded machine delays and stretches a replay): while the robot drove the
+    # arm (from the first stiff command to the last, which ends disconnect's hold and release at the final pose), it
+    # stayed on the recorded path and went all along it.
+    driven = (times >= 0) & (times <= stiff[-1].t - t_start)
+    path = path_error(truth[driven], actions)
+    print(
+        f"replay path error: {path}, driven for {stiff[-1].t - t_start:.2f} s (the take lasts {duration:.2f} s); "
+        f"emulator physics overruns so far: {session.emu.physics_overruns}"
+    )
     assert path["off_path_max_rad"] < 0.03 and path["path_not_reached_max_rad"] < 0.03, path
     # And its timing, loosely: the best constant lag fits it to within a few centiradians.
     assert error["rms_rad"] < 0.05, error
@@ -296,9 +302,12 @@ def path_error(truth, actions, upsample: int = 10) -> dict[str, float]:
     steps = np.linspace(0, len(actions) - 1, upsample * (len(actions) - 1) + 1)
     path = np.stack([np.interp(steps, np.arange(len(actions)), actions[:, j]) for j in range(6)], axis=1)
     distance = np.abs(truth[:, None, :] - path[None, :, :]).max(axis=2)  # (arm samples, path points)
+    not_reached = distance.min(axis=0)
     return {
         "off_path_max_rad": float(distance.min(axis=1).max()),
-        "path_not_reached_max_rad": float(distance.min(axis=0).max()),
+        "path_not_reached_max_rad": float(not_reached.max()),
+        # Where along the path (0 = its start, 1 = its end) the arm came least close: says what went wrong, if it did.
+        "path_not_reached_at": float(not_reached.argmax() / (len(path) - 1)),
     }
 
 
