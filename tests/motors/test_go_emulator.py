@@ -6,6 +6,7 @@ import math
 import os
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
@@ -194,6 +195,31 @@ def test_a_stalled_physics_thread_catches_up_and_a_long_stall_is_counted():
             time.sleep(0.01)
         assert emu.physics_overruns >= 1
         assert emu.real_time_factor() < 1.0
+
+
+def test_a_busy_python_thread_does_not_slow_the_emulated_arm():
+    """A CPU-bound thread in the emulator's process competes for the GIL. The physics thread must still keep simulated
+    time on the wall clock (it used to hand the GIL over after every 1 ms step, and ran at ~0.2x real time)."""
+    stop = threading.Event()
+
+    def busy():
+        n = 0
+        while not stop.is_set():
+            n += 1
+
+    with MotorEmulator(plant="independent", pty=False, socket_port=0) as emu:
+        while emu.real_time_factor() is None:
+            time.sleep(0.01)
+        hog = threading.Thread(target=busy, daemon=True)
+        t0, sim0 = time.perf_counter(), emu.sim_time
+        hog.start()
+        try:
+            time.sleep(2.0)
+        finally:
+            stop.set()
+            hog.join()
+        factor = (emu.sim_time - sim0) / (time.perf_counter() - t0)
+    assert factor > 0.6, f"simulated {factor:.2f} s per wall-clock second with a busy thread beside the emulator"
 
 
 def test_config_validation():

@@ -38,6 +38,11 @@ _RANDOM_FAULTS = tuple(FaultKind)
 # How far the physics thread may fall behind the wall clock and still catch up in a burst (at ~50 µs a step, 0.25 s of
 # debt costs ~12 ms). Beyond it the debt is dropped and counted in ``physics_overruns``.
 MAX_CATCH_UP_S = 0.25
+# How long a catch-up burst runs before it hands the GIL over. Handing it over after every step made a burst crawl
+# whenever another Python thread of the process was busy: each hand-over can cost CPython's 5 ms switch interval, for
+# 1 ms of simulated time, so the plant ran at a fifth of real time or less. A slice of ~20 steps keeps the burst fast
+# and adds at most this much to a reply's wait, well inside the driver's 20 ms timeout.
+CATCH_UP_SLICE_S = 0.001
 
 
 @dataclass
@@ -281,23 +286,26 @@ class MotorEmulator:
     def _physics_loop(self) -> None:
         dt = self.plant.dt
         perf = time.perf_counter
-        self._physics_started = next_t = perf()
+        self._physics_started = next_t = running_since = perf()
         while not self._stop.is_set():
             self._step()
             next_t += dt
-            slack = next_t - perf()
+            now = perf()
+            slack = next_t - now
             if slack > 0:
                 time.sleep(slack)
+                running_since = perf()
             elif slack < -MAX_CATCH_UP_S:
                 # Stalled for longer than a catch-up burst should cover (a suspended process): drop the debt, counted.
                 self.physics_overruns += 1
-                next_t = perf()
-            else:
+                next_t = now
+            elif now - running_since > CATCH_UP_SLICE_S:
                 # Behind by less: step again at once. A burst of catch-up steps is what keeps simulated time on the
-                # wall clock when a loaded core delays this thread; the motors' own PD runs inside each step, so the
-                # burst is physically what the arm would have done, with the commands it had. sleep(0) hands the
-                # GIL to the bus thread between steps, so that replies do not wait for the burst to end.
+                # wall clock when a loaded core or another thread delays this one; the motors' own PD runs inside
+                # each step, so the burst is physically what the arm would have done, with the commands it had.
+                # sleep(0) once a slice hands the GIL to the bus thread, so that replies do not wait for the burst.
                 time.sleep(0)
+                running_since = perf()
 
     # ------------------------------------------------------------------ bus
     def _serve(self, transport: Transport) -> None:
