@@ -41,7 +41,8 @@ MAX_CATCH_UP_S = 0.25
 # How long a catch-up burst runs before it hands the GIL over. Handing it over after every step made a burst crawl
 # whenever another Python thread of the process was busy: each hand-over can cost CPython's 5 ms switch interval, for
 # 1 ms of simulated time, so the plant ran at a fifth of real time or less. A slice of ~20 steps keeps the burst fast
-# and adds at most this much to a reply's wait, well inside the driver's 20 ms timeout.
+# and adds at most this much to a reply's wait, well inside the driver's 20 ms timeout. (The MuJoCo plant still
+# releases the GIL inside every mj_step, so beside a busy thread it ran at ~0.5x: iris-emulator gives it a process.)
 CATCH_UP_SLICE_S = 0.001
 
 
