@@ -283,8 +283,8 @@ def test_lerobot_replay_follows_the_recorded_joints(session):
     session.replay_error = error
     print(f"replay tracking error: {error}")
     # The path, judged without its timing (a loaded machine delays and stretches a replay): while the robot drove the
-    # arm (from the first stiff command to the last, which ends disconnect's hold and release at the final pose), it
-    # stayed on the recorded path and went all along it.
+    # arm (from the first stiff command to the last, which ends disconnect's 0.3 s hold at the final pose; its release
+    # is damping only), it stayed on the recorded path and went all along it.
     driven = (times >= 0) & (times <= stiff[-1].t - t_start)
     path = path_error(truth[driven], actions)
     print(
