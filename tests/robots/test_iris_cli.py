@@ -33,6 +33,10 @@ REPO = Path(__file__).resolve().parents[2]
 ROBOT_ID = "t"
 REPO_ID = "local/iris_test"
 FPS = 30
+UPSAMPLE = 10  # path points per recorded frame, when a replay is compared with its take's path
+# A replay ends where disconnect() holds the controller's setpoint, which trails the take's last command by the command
+# and shaping lag (about 0.1 s here, more on a loaded machine): at most this much of the take's end is left out.
+HELD_WITHIN_S = 0.5
 
 
 def _env(home: Path) -> dict[str, str]:
@@ -282,25 +286,40 @@ def test_lerobot_replay_follows_the_recorded_joints(session):
     error = tracking_error(times[keep], truth[keep], actions)
     session.replay_error = error
     print(f"replay tracking error: {error}")
-    # The path, judged without its timing (a loaded machine delays and stretches a replay): while the robot drove the
-    # arm (from the first stiff command to the last, which ends disconnect's 0.3 s hold at the final pose; its release
-    # is damping only), it stayed on the recorded path and went all along it.
+    # The path, judged without its timing (a loaded machine delays and stretches a replay). disconnect() stops the arm
+    # where the controller's shaped setpoint is (it holds it 0.3 s, then releases through damping only), and that
+    # setpoint trails the take's last command by the command and shaping lag: a replay ends on the path, a little short
+    # of its end. So: the held pose lies on the take's last HELD_WITHIN_S, and while the robot drove the arm (from its
+    # first stiff command to its last, the end of the hold) the arm stayed on the path and went all along it up to
+    # there.
+    path = recorded_path(actions)
+    held = stiff[-1].joints(session.calibration)
+    tail = len(path) - 1 - int(HELD_WITHIN_S * FPS * UPSAMPLE)
+    held_off_path = np.abs(path[tail:] - held).max(axis=1)
+    held_at = tail + int(held_off_path.argmin())
+    short_of_end_s = (len(path) - 1 - held_at) / (FPS * UPSAMPLE)
     driven = (times >= 0) & (times <= stiff[-1].t - t_start)
-    path = path_error(truth[driven], actions)
+    error_on_path = path_error(truth[driven], path[: held_at + 1])
     print(
-        f"replay path error: {path}, driven for {stiff[-1].t - t_start:.2f} s (the take lasts {duration:.2f} s); "
+        f"replay path error: {error_on_path}; held {held_off_path.min():.4f} rad off the path, {short_of_end_s:.2f} s "
+        f"short of its end; driven for {stiff[-1].t - t_start:.2f} s (the take lasts {duration:.2f} s); "
         f"emulator physics overruns so far: {session.emu.physics_overruns}"
     )
-    assert path["off_path_max_rad"] < 0.03 and path["path_not_reached_max_rad"] < 0.03, path
+    assert held_off_path.min() < 0.03, f"disconnect held the arm {held_off_path.min():.3f} rad off the take's end"
+    assert error_on_path["off_path_max_rad"] < 0.03 and error_on_path["path_not_reached_max_rad"] < 0.03, error_on_path
     # And its timing, loosely: the best constant lag fits it to within a few centiradians.
     assert error["rms_rad"] < 0.05, error
 
 
-def path_error(truth, actions, upsample: int = 10) -> dict[str, float]:
-    """Joint-space distances (max over joints) between the arm's samples and the recorded path, whatever the timing:
-    how far the arm strayed from the path, and how far the path got from the arm (a part it never reached)."""
-    steps = np.linspace(0, len(actions) - 1, upsample * (len(actions) - 1) + 1)
-    path = np.stack([np.interp(steps, np.arange(len(actions)), actions[:, j]) for j in range(6)], axis=1)
+def recorded_path(actions) -> np.ndarray:
+    """The recorded actions, linearly interpolated to UPSAMPLE points per frame (point UPSAMPLE·k is action k)."""
+    steps = np.linspace(0, len(actions) - 1, UPSAMPLE * (len(actions) - 1) + 1)
+    return np.stack([np.interp(steps, np.arange(len(actions)), actions[:, j]) for j in range(6)], axis=1)
+
+
+def path_error(truth, path) -> dict[str, float]:
+    """Joint-space distances (max over joints) between the arm's samples and a path, whatever the timing: how far the
+    arm strayed from the path, and how far the path got from the arm (a part it never reached)."""
     distance = np.abs(truth[:, None, :] - path[None, :, :]).max(axis=2)  # (arm samples, path points)
     not_reached = distance.min(axis=0)
     return {
