@@ -17,6 +17,7 @@ import sys
 import threading
 
 from lerobot_iris.motors.emulator import EmulatorConfig, MotorEmulator
+from lerobot_iris.motors.realtime import keep_import_time_heap_out_of_gc
 
 STATS_PREFIX = "iris-emulator stats "
 
@@ -81,6 +82,7 @@ def main(argv: list[str] | None = None) -> int:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
+    keep_import_time_heap_out_of_gc()  # else a full collection stalls every reply for ~250 ms
     with MotorEmulator(config) as emu:
         where = []
         if emu.pty_name is not None:

@@ -48,6 +48,12 @@ def test_the_loop_runs_in_a_process_of_its_own_that_ends_with_disconnect(robot):
 
 
 @only_the_process_backend
+def test_the_loops_process_keeps_its_import_time_heap_out_of_garbage_collection(robot):
+    # LeRobot and torch come with ~350,000 objects; a full collection of them would stop the loop for ~250 ms.
+    assert robot.control.objects_out_of_gc > 100_000
+
+
+@only_the_process_backend
 def test_a_dead_control_process_is_a_safety_error_and_the_arm_gets_damping_from_the_robot_process(emulator, robot):
     rec = CommandRecorder(emulator)
     drive(robot, [0.5] * 6, 0.3)

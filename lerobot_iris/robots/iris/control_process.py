@@ -22,6 +22,7 @@ The child ignores Ctrl-C (the robot's process handles it, and disconnects); SIGT
 from __future__ import annotations
 
 import dataclasses
+import gc
 import logging
 import multiprocessing
 import signal
@@ -30,6 +31,7 @@ from collections.abc import Callable
 from typing import Any
 
 from lerobot_iris.control import IrisCalibration, SafetyError
+from lerobot_iris.motors.realtime import keep_import_time_heap_out_of_gc
 from lerobot_iris.robots.iris.config_iris import IrisConfig
 from lerobot_iris.robots.iris.control_thread import IrisControlThread, damping_only_commands
 from lerobot_iris.robots.iris.controller import BusConnectionError, open_bus, start_control_thread
@@ -53,6 +55,7 @@ _REQUESTS: dict[str, Callable[..., Any]] = {
     "mode": lambda control: control.mode,
     "last_command": lambda control: control.last_command,
     "scheduling": lambda control: control.scheduling,
+    "objects_out_of_gc": lambda control: gc.get_freeze_count(),
 }
 
 
@@ -145,6 +148,11 @@ class IrisControlProcess:
         return self._call("scheduling")
 
     @property
+    def objects_out_of_gc(self) -> int:
+        """How many objects of the loop's process the garbage collector skips (its import-time heap)."""
+        return self._call("objects_out_of_gc")
+
+    @property
     def running(self) -> bool:
         return self._died is None and self._process.is_alive()
 
@@ -229,6 +237,7 @@ def _serve(conn, config: IrisConfig, label: str, calibration: IrisCalibration | 
     """The child: open the bus, start the loop, answer requests until told to shut down or the parent is gone."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _stop_on_sigterm)
+    keep_import_time_heap_out_of_gc()  # else a full collection of LeRobot's and torch's objects stalls the loop
     try:
         control = start_control_thread(config, label, calibration, teach)
     except BaseException as exc:  # noqa: BLE001 - handed to the parent, which raises it
