@@ -33,5 +33,5 @@ def test_a_full_collection_no_longer_walks_the_import_time_heap():
     result = json.loads(out.stdout.strip().splitlines()[-1])
     print(result)
     assert result["frozen"] > 100_000
-    # Side by side in one process: the same collection, before and after (measured here: ~250 ms -> ~0.01 ms).
+    # Side by side in one process: the same collection, before and after (measured here: 0.22 s -> 0.001 ms).
     assert result["after_s"] < result["before_s"] / 20, result

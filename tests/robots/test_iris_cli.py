@@ -295,17 +295,18 @@ def test_lerobot_replay_follows_the_recorded_joints(session):
     path = recorded_path(actions)
     held = stiff[-1].joints(session.calibration)
     tail = len(path) - 1 - int(HELD_WITHIN_S * FPS * UPSAMPLE)
-    held_off_path = np.abs(path[tail:] - held).max(axis=1)
-    held_at = tail + int(held_off_path.argmin())
+    held_to_tail = np.abs(path[tail:] - held).max(axis=1)
+    held_at = tail + int(held_to_tail.argmin())
+    held_off_path = float(held_to_tail.min())
     short_of_end_s = (len(path) - 1 - held_at) / (FPS * UPSAMPLE)
     driven = (times >= 0) & (times <= stiff[-1].t - t_start)
     error_on_path = path_error(truth[driven], path[: held_at + 1])
     print(
-        f"replay path error: {error_on_path}; held {held_off_path.min():.4f} rad off the path, {short_of_end_s:.2f} s "
+        f"replay path error: {error_on_path}; held {held_off_path:.4f} rad off the path, {short_of_end_s:.2f} s "
         f"short of its end; driven for {stiff[-1].t - t_start:.2f} s (the take lasts {duration:.2f} s); "
         f"emulator physics overruns so far: {session.emu.physics_overruns}"
     )
-    assert held_off_path.min() < 0.03, f"disconnect held the arm {held_off_path.min():.3f} rad off the take's end"
+    assert held_off_path < 0.03, f"disconnect held the arm {held_off_path:.3f} rad off the take's end"
     assert error_on_path["off_path_max_rad"] < 0.03 and error_on_path["path_not_reached_max_rad"] < 0.03, error_on_path
     # And its timing, loosely: the best constant lag fits it to within a few centiradians.
     assert error["rms_rad"] < 0.05, error
