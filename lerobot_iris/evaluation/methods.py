@@ -101,12 +101,19 @@ class PolicyMethod:
 
     closed_loop = True
 
-    def __init__(self, name: str, checkpoint: str | Path, device: str = "cpu"):
+    def __init__(self, name: str, checkpoint: str | Path, device: str = "cpu", lookahead: int | None = None):
+        """``lookahead`` replaces the checkpoint's deployment lookahead k (policies that have one; None: keep it)."""
         from lerobot_iris.policies.loading import load_policy_and_processors
 
         self.name = name
         self.checkpoint = Path(checkpoint)
         self.policy, self.preprocessor, self.postprocessor = load_policy_and_processors(self.checkpoint, device)
+        if lookahead is not None and hasattr(self.policy.config, "lookahead"):
+            # Assigning skips the config's own validation (__post_init__), so check the range here.
+            horizon = self.policy.config.chunk_size
+            if not 1 <= lookahead <= horizon:
+                raise ValueError(f"lookahead k must be in [1, {horizon}] (the chunk of {checkpoint}); got {lookahead}")
+            self.policy.config.lookahead = lookahead
         self.latencies: list[float] = []
         self.note = ""
         self.task = ""

@@ -46,7 +46,7 @@ def build_methods(args, task: str) -> list:
         checkpoints[name] = path
     for name, path in checkpoints.items():
         if path and want(name):
-            methods.append(PolicyMethod(name, path, device=args.device))
+            methods.append(PolicyMethod(name, path, device=args.device, lookahead=args.lookahead))
     return methods
 
 
@@ -66,6 +66,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--videos", type=int, default=1, help="trials per task and method recorded to video")
     parser.add_argument("--image-size", type=int, default=224)
     parser.add_argument("--imagenet-weights", help="ResNet-18 ImageNet weights for S_vis (else torchvision's cache)")
+    parser.add_argument(
+        "--lookahead",
+        type=int,
+        help="deployment lookahead k of the act_goal_cvae checkpoints (the command is the chunk's q̂_{t+k});\n"
+        "default: each checkpoint's own (the paper's k = 1)",
+    )
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--out-dir", default="outputs/benchmark")
     args = parser.parse_args(argv)
@@ -124,6 +130,7 @@ def main(argv: list[str] | None = None) -> None:
     settings = (
         f"{args.trials} seeded trials per task and method (seeds {seeds[0]}..{seeds[-1]}), randomisation "
         f"{'off' if args.no_randomize else 'on'}, at most {args.max_steps} steps of 1/30 s per trial, "
+        f"{'' if args.lookahead is None else f'act_goal_cvae lookahead k = {args.lookahead}, '}"
         f"{time.perf_counter() - started:.0f} s wall clock."
     )
     (out_dir / "results.md").write_text(f"# iris-benchmark\n\n{settings}\n\n{table}")

@@ -8,6 +8,7 @@ import torch
 from lerobot.configs import FeatureType, PolicyFeature
 
 from lerobot_iris.envs.configs import STATE_DIM
+from lerobot_iris.evaluation.methods import PolicyMethod
 from lerobot_iris.features import OBS_GOAL_IMAGE, OBS_WRIST_IMAGE
 from lerobot_iris.policies.act_goal_cvae.configuration_act_goal_cvae import ActGoalCvaeConfig
 from lerobot_iris.policies.act_goal_cvae.modeling_act_goal_cvae import ActGoalCvaePolicy
@@ -55,6 +56,7 @@ def test_benchmark_one_trial_of_expert_replay_and_a_policy(tmp_path):
             "--trials", "1",
             "--max-steps", "300",  # the expert's move and settling take 223 steps in this scene
             "--image-size", str(SIZE),
+            "--lookahead", "15",
             "--out-dir", str(out),
         ]
     )  # fmt: skip
@@ -76,8 +78,19 @@ def test_benchmark_one_trial_of_expert_replay_and_a_policy(tmp_path):
     assert rows[0]["ended_by"] == "success" and int(rows[1]["steps"]) <= 301  # the reset frame + 300 steps
     table = (out / "results.md").read_text()
     assert "1 seeded trials per task and method" in table and table.count("| push_in |") == 2
+    assert "act_goal_cvae lookahead k = 15" in table
     for name in ("camera_paths_push_in.png", "framing_error_push_in.png", "methods.png"):
         assert (out / name).stat().st_size > 0
     videos = sorted(p.name for p in (out / "videos").glob("*.mp4"))
     assert videos == [f"push_in_act_goal_cvae_seed{benchmark.EVAL_SEED_BASE}.mp4",
                       f"push_in_expert_replay_seed{benchmark.EVAL_SEED_BASE}.mp4"]  # fmt: skip
+
+
+def test_the_lookahead_option_replaces_the_checkpoints_and_is_range_checked(tmp_path):
+    checkpoint = tmp_path / "policy"
+    save_untrained_checkpoint(checkpoint)
+    assert PolicyMethod("act_goal_cvae", checkpoint).policy.config.lookahead == 1  # the checkpoint's (paper's) k
+    assert PolicyMethod("act_goal_cvae", checkpoint, lookahead=15).policy.config.lookahead == 15
+    for k in (0, 16):
+        with pytest.raises(ValueError, match=r"lookahead k must be in \[1, 15\]"):
+            PolicyMethod("act_goal_cvae", checkpoint, lookahead=k)

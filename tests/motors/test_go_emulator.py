@@ -175,12 +175,19 @@ def test_realtime_physics_thread_moves_the_motor():
         assert emu.sim_time > 0
 
 
+def wait_for_physics(emu: MotorEmulator, timeout_s: float = 10.0) -> None:
+    """Until the physics thread has run long enough to report its real-time factor (a generous bound, not a timing)."""
+    deadline = time.monotonic() + timeout_s
+    while emu.real_time_factor() is None:
+        assert time.monotonic() < deadline, f"the emulator's physics thread reported no progress in {timeout_s} s"
+        time.sleep(0.01)
+
+
 def test_a_stalled_physics_thread_catches_up_and_a_long_stall_is_counted():
     """Holding the plant lock stalls the physics thread as a busy core would. A short stall is caught up (simulated
     time back on the wall clock, no overrun); one longer than MAX_CATCH_UP_S is dropped and counted."""
     with MotorEmulator(plant="independent", pty=False, socket_port=0) as emu:
-        while emu.real_time_factor() is None:
-            time.sleep(0.01)
+        wait_for_physics(emu)
         with emu._plant_lock:
             stalled_at = emu.sim_time
             time.sleep(0.1)
@@ -208,8 +215,7 @@ def test_a_busy_python_thread_does_not_slow_the_emulated_arm():
             n += 1
 
     with MotorEmulator(plant="independent", pty=False, socket_port=0) as emu:
-        while emu.real_time_factor() is None:
-            time.sleep(0.01)
+        wait_for_physics(emu)
         hog = threading.Thread(target=busy, daemon=True)
         t0, sim0 = time.perf_counter(), emu.sim_time
         hog.start()

@@ -61,7 +61,11 @@ class ActGoalCvaeConfig(PreTrainedConfig):
         backbone_feature_cache_dir: optional folder where the feature cache is saved (with each checkpoint) and
             reloaded from, in a file named by the cache key.
         lookahead: k in the paper's q̂_{t+k}: the chunk predicts q̂_{t+1} .. q̂_{t+H}, and the command is q̂_{t+k},
-            i.e. chunk index k − 1 (paper: k = 1, the chunk's first target; 1 <= k <= chunk_size).
+            i.e. chunk index k − 1 (paper: k = 1, the chunk's first target; 1 <= k <= chunk_size). The paper's loop
+            ran at 10 Hz, so its k = 1 led the arm by 100 ms; at the simulator's 30 Hz, k = 1 leads by 33 ms. Each
+            command then asks for only a few milliradians more than the measured joints, and a policy whose
+            prediction error is larger than that commands too little: the arm creeps and stops (measured in the
+            README, "Why the learned policy stops short"). ``iris-benchmark --lookahead`` evaluates another k.
         ema_alpha: α of the command EMA, cmd = α·target + (1 − α)·cmd_prev (None: off). Paper: 0.3. After a
             reset the previous command is the measured joint position.
         max_joint_step: δmax (rad): the command is clamped to within this distance of the measured joints (None: off).
