@@ -109,11 +109,8 @@ class PolicyMethod:
         self.checkpoint = Path(checkpoint)
         self.policy, self.preprocessor, self.postprocessor = load_policy_and_processors(self.checkpoint, device)
         if lookahead is not None and hasattr(self.policy.config, "lookahead"):
-            # Assigning skips the config's own validation (__post_init__), so check the range here.
-            horizon = self.policy.config.chunk_size
-            if not 1 <= lookahead <= horizon:
-                raise ValueError(f"lookahead k must be in [1, {horizon}] (the chunk of {checkpoint}); got {lookahead}")
             self.policy.config.lookahead = lookahead
+            self.policy.config.validate_deployment()  # an assignment skips the config's own checks
         self.latencies: list[float] = []
         self.note = ""
         self.task = ""

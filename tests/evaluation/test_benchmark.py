@@ -92,5 +92,5 @@ def test_the_lookahead_option_replaces_the_checkpoints_and_is_range_checked(tmp_
     assert PolicyMethod("act_goal_cvae", checkpoint).policy.config.lookahead == 1  # the checkpoint's (paper's) k
     assert PolicyMethod("act_goal_cvae", checkpoint, lookahead=15).policy.config.lookahead == 15
     for k in (0, 16):
-        with pytest.raises(ValueError, match=r"lookahead k must be in \[1, 15\]"):
+        with pytest.raises(ValueError, match=r"`lookahead` k must be in \[1, chunk_size=15\]"):
             PolicyMethod("act_goal_cvae", checkpoint, lookahead=k)

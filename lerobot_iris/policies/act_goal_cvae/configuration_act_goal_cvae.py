@@ -154,16 +154,20 @@ class ActGoalCvaeConfig(PreTrainedConfig):
             raise ValueError(f"`n_obs_steps` must be at least 1. Got {self.n_obs_steps}.")
         if self.n_action_steps != 1:
             raise ValueError(f"`n_action_steps` must be 1: the policy re-plans every step. Got {self.n_action_steps}.")
+        self.validate_deployment()
+        if self.dim_model % self.n_heads != 0:
+            raise ValueError(f"`dim_model` ({self.dim_model}) must be divisible by `n_heads` ({self.n_heads}).")
+        if self.image_size is not None:
+            self.image_size = tuple(int(s) for s in self.image_size)
+
+    def validate_deployment(self) -> None:
+        """Check the deployment filters' settings; also for a loaded config whose settings were changed after it."""
         if not 1 <= self.lookahead <= self.chunk_size:
             raise ValueError(f"`lookahead` k must be in [1, chunk_size={self.chunk_size}]. Got {self.lookahead}.")
         if self.ema_alpha is not None and not 0.0 < self.ema_alpha <= 1.0:
             raise ValueError(f"`ema_alpha` must be in (0, 1] or None. Got {self.ema_alpha}.")
         if self.max_joint_step is not None and self.max_joint_step <= 0:
             raise ValueError(f"`max_joint_step` must be positive or None. Got {self.max_joint_step}.")
-        if self.dim_model % self.n_heads != 0:
-            raise ValueError(f"`dim_model` ({self.dim_model}) must be divisible by `n_heads` ({self.n_heads}).")
-        if self.image_size is not None:
-            self.image_size = tuple(int(s) for s in self.image_size)
 
     def get_optimizer_preset(self) -> AdamWConfig:
         return AdamWConfig(
