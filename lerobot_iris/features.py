@@ -16,6 +16,7 @@ STATE_NAMES = POSITION_KEYS + VELOCITY_KEYS
 ACTION_NAMES = POSITION_KEYS
 
 WRIST_CAMERA_KEY = "wrist"
+GOAL_CAMERA_KEY = "goal"  # the goal frame of goal-conditioned policies: the env's pixels["goal"], --robot.goal_image
 OBS_STATE = "observation.state"
 OBS_WRIST_IMAGE = "observation.images.wrist"
 OBS_GOAL_IMAGE = "observation.images.goal"

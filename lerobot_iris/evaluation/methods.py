@@ -101,16 +101,26 @@ class PolicyMethod:
 
     closed_loop = True
 
-    def __init__(self, name: str, checkpoint: str | Path, device: str = "cpu", lookahead: int | None = None):
-        """``lookahead`` replaces the checkpoint's deployment lookahead k (policies that have one; None: keep it)."""
+    def __init__(
+        self,
+        name: str,
+        checkpoint: str | Path,
+        device: str = "cpu",
+        lookahead: int | None = None,
+        replan_every: int | None = None,
+    ):
+        """``lookahead`` and ``replan_every`` replace the checkpoint's deployment settings of those names (policies
+        that have them; None: keep the checkpoint's)."""
         from lerobot_iris.policies.loading import load_policy_and_processors
 
         self.name = name
         self.checkpoint = Path(checkpoint)
         self.policy, self.preprocessor, self.postprocessor = load_policy_and_processors(self.checkpoint, device)
-        if lookahead is not None and hasattr(self.policy.config, "lookahead"):
-            self.policy.config.lookahead = lookahead
-            self.policy.config.validate_deployment()  # an assignment skips the config's own checks
+        config = self.policy.config
+        for setting, value in (("lookahead", lookahead), ("replan_every", replan_every)):
+            if value is not None and hasattr(config, setting):
+                setattr(config, setting, value)
+                config.validate_deployment()  # an assignment skips the config's own checks
         self.latencies: list[float] = []
         self.note = ""
         self.task = ""
@@ -132,7 +142,10 @@ class PolicyMethod:
             action = self.policy.select_action(batch)
         action = self.postprocessor(action)
         target = action.squeeze(0).cpu().numpy().astype(float)
-        self.latencies.append(time.perf_counter() - t0)
+        # The inference latency: steps on which a policy that plans every n-th frame only repeated its last command
+        # are not inference steps (they would make the median the cost of a copy).
+        if getattr(self.policy, "planned_last_step", True):
+            self.latencies.append(time.perf_counter() - t0)
         return target
 
     def close(self) -> None:

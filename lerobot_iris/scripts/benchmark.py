@@ -8,7 +8,8 @@ rollout videos (overview and wrist views side by side).
 
 Example (what the main job runs):
 
-    iris-benchmark --policy outputs/main/train/checkpoints/last/pretrained_model --trials 10
+    iris-benchmark --policy outputs/main/train_act_goal_cvae/checkpoints/last/pretrained_model \
+        --bc outputs/main/train_vanilla_bc/checkpoints/last/pretrained_model --trials 5 --out-dir outputs/main/benchmark
 """
 
 from __future__ import annotations
@@ -46,8 +47,20 @@ def build_methods(args, task: str) -> list:
         checkpoints[name] = path
     for name, path in checkpoints.items():
         if path and want(name):
-            methods.append(PolicyMethod(name, path, device=args.device, lookahead=args.lookahead))
+            methods.append(
+                PolicyMethod(name, path, device=args.device, lookahead=args.lookahead, replan_every=args.replan_every)
+            )
     return methods
+
+
+def deployment_settings(args) -> str:
+    """The policies' deployment overrides, for the results header ('' when the checkpoints' own are used)."""
+    parts = []
+    if args.lookahead is not None:
+        parts.append(f"lookahead k = {args.lookahead}")
+    if args.replan_every is not None:
+        parts.append(f"re-planning every {args.replan_every} steps")
+    return f"policies' {' and '.join(parts)}, " if parts else ""
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -69,8 +82,14 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--lookahead",
         type=int,
-        help="deployment lookahead k of the act_goal_cvae checkpoints (the command is the chunk's q̂_{t+k});\n"
+        help="deployment lookahead k of the policy checkpoints (the command is the chunk's q̂_{t+k});\n"
         "default: each checkpoint's own (the paper's k = 1)",
+    )
+    parser.add_argument(
+        "--replan-every",
+        type=int,
+        help="the policy checkpoints plan on every n-th step and repeat their command between (the paper's\n"
+        "10 Hz over 30 Hz frames: 3); default: each checkpoint's own (1, every step)",
     )
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--out-dir", default="outputs/benchmark")
@@ -130,7 +149,7 @@ def main(argv: list[str] | None = None) -> None:
     settings = (
         f"{args.trials} seeded trials per task and method (seeds {seeds[0]}..{seeds[-1]}), randomisation "
         f"{'off' if args.no_randomize else 'on'}, at most {args.max_steps} steps of 1/30 s per trial, "
-        f"{'' if args.lookahead is None else f'act_goal_cvae lookahead k = {args.lookahead}, '}"
+        f"{deployment_settings(args)}"
         f"{time.perf_counter() - started:.0f} s wall clock."
     )
     (out_dir / "results.md").write_text(f"# iris-benchmark\n\n{settings}\n\n{table}")

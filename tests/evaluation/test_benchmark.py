@@ -57,6 +57,7 @@ def test_benchmark_one_trial_of_expert_replay_and_a_policy(tmp_path):
             "--max-steps", "300",  # the expert's move and settling take 223 steps in this scene
             "--image-size", str(SIZE),
             "--lookahead", "15",
+            "--replan-every", "3",
             "--out-dir", str(out),
         ]
     )  # fmt: skip
@@ -67,7 +68,7 @@ def test_benchmark_one_trial_of_expert_replay_and_a_policy(tmp_path):
     # The demonstration replayed in the randomised trial still lands within the success tolerance (3 cm, 5°).
     assert expert["success_rate"] == 1.0 and expert["position_error"] < 0.03 and expert["collision_rate"] == 0.0
     assert expert["latency_ms"] is None or expert["latency_ms"] != expert["latency_ms"]  # open loop: no latency
-    # The untrained policy ran closed loop, was timed every step, and did not reach the goal.
+    # The untrained policy ran closed loop, was timed on its planning steps, and did not reach the goal.
     assert policy["success_rate"] == 0.0 and policy["latency_ms"] > 0
     assert policy["position_error"] > 0.03
 
@@ -78,7 +79,7 @@ def test_benchmark_one_trial_of_expert_replay_and_a_policy(tmp_path):
     assert rows[0]["ended_by"] == "success" and int(rows[1]["steps"]) <= 301  # the reset frame + 300 steps
     table = (out / "results.md").read_text()
     assert "1 seeded trials per task and method" in table and table.count("| push_in |") == 2
-    assert "act_goal_cvae lookahead k = 15" in table
+    assert "policies' lookahead k = 15 and re-planning every 3 steps" in table
     for name in ("camera_paths_push_in.png", "framing_error_push_in.png", "methods.png"):
         assert (out / name).stat().st_size > 0
     videos = sorted(p.name for p in (out / "videos").glob("*.mp4"))
@@ -94,3 +95,26 @@ def test_the_lookahead_option_replaces_the_checkpoints_and_is_range_checked(tmp_
     for k in (0, 16):
         with pytest.raises(ValueError, match=r"`lookahead` k must be in \[1, chunk_size=15\]"):
             PolicyMethod("act_goal_cvae", checkpoint, lookahead=k)
+
+
+def test_the_replan_option_replaces_the_checkpoints_and_only_planning_steps_are_timed(tmp_path):
+    from lerobot_iris.envs.iris_env import IrisEnv
+
+    checkpoint = tmp_path / "policy"
+    save_untrained_checkpoint(checkpoint)
+    assert PolicyMethod("act_goal_cvae", checkpoint).policy.config.replan_every == 1  # the checkpoint's own
+    with pytest.raises(ValueError, match="`replan_every` must be at least 1"):
+        PolicyMethod("act_goal_cvae", checkpoint, replan_every=0)
+    method = PolicyMethod("act_goal_cvae", checkpoint, replan_every=3)
+    env = IrisEnv(task="push_in", observation_width=SIZE, observation_height=SIZE)
+    try:
+        observation, _ = env.reset(seed=0)
+        method.start(env, seed=0)
+        commands = []
+        for _ in range(7):
+            commands.append(method.act(observation))
+        # Steps 1, 4 and 7 ran the policy; the four steps between repeated a command and are not inference latency.
+        assert len(method.latencies) == 3
+        assert (commands[1] == commands[0]).all() and (commands[4] == commands[3]).all()
+    finally:
+        env.close()

@@ -60,6 +60,7 @@ def test_defaults_match_the_paper():
     )
     assert (cfg.kl_weight, cfg.smoothness_weight, cfg.latent_dim, cfg.dropout) == (0.01, 0.01, 32, 0.1)
     assert (cfg.lookahead, cfg.ema_alpha, cfg.max_joint_step) == (1, 0.3, 0.2)
+    assert cfg.replan_every == 1  # every frame, as the training clips' history (the paper's arm: 3, see the docs)
     opt = cfg.get_optimizer_preset()
     assert (opt.lr, opt.weight_decay) == (1e-4, 1e-4)
     assert cfg.get_scheduler_preset() is None
@@ -72,7 +73,14 @@ def test_defaults_match_the_paper():
 
 @pytest.mark.parametrize(
     "kwargs",
-    [{"lookahead": 0}, {"lookahead": 16}, {"ema_alpha": 0.0}, {"max_joint_step": -0.1}, {"n_action_steps": 2}],
+    [
+        {"lookahead": 0},
+        {"lookahead": 16},
+        {"replan_every": 0},
+        {"ema_alpha": 0.0},
+        {"max_joint_step": -0.1},
+        {"n_action_steps": 2},
+    ],
 )
 def test_invalid_config_is_rejected(kwargs):
     with pytest.raises(ValueError):

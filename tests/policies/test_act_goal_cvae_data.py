@@ -77,6 +77,28 @@ def test_goal_features_are_the_same_at_training_and_inference(tiny_dataset_root)
 
 
 @pytest.mark.slow
+def test_goal_frame_cli_writes_the_frame_training_uses_as_the_goal(tiny_dataset_root, tmp_path, capsys):
+    """iris-goal-frame (the goal picture for --robot.goal_image) is the frame training conditions the episode on."""
+    import cv2
+
+    from lerobot_iris.scripts import goal_frame
+
+    cfg = make_cfg()
+    ds = load_dataset(tiny_dataset_root, cfg)
+    out = tmp_path / "goal.png"
+    goal_frame.main(["--dataset-root", str(tiny_dataset_root), "--repo-id", "local/tiny", "--episode", "1",
+                     "--out", str(out)])  # fmt: skip
+    start, _ = episode_bounds(ds, 1)
+    training_goal = ds[start][CAM][-1]  # the GOAL_DELTA_INDEX frame of a training window of episode 1
+    written = torch.from_numpy(cv2.cvtColor(cv2.imread(str(out)), cv2.COLOR_BGR2RGB)).permute(2, 0, 1) / 255.0
+    torch.testing.assert_close(written, training_goal, atol=0.5 / 255, rtol=0)  # 8-bit PNG of 8-bit frames
+    for bad, says in ((["--episode", "99"], "the dataset has episodes 0..3"), (["--camera", "x"], "cameras are")):
+        with pytest.raises(SystemExit):
+            goal_frame.main(["--dataset-root", str(tiny_dataset_root), "--repo-id", "local/tiny", "--episode", "0",
+                             "--out", str(tmp_path / "x.png"), *bad])  # fmt: skip
+        assert says in capsys.readouterr().err
+
+
 def test_policy_overfits_the_tiny_dataset(tiny_dataset_root):
     """200 AdamW steps at lr 3e-4 on 104 frames: the training loss falls at least 10×, through the feature cache.
 

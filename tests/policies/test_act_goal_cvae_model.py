@@ -316,6 +316,48 @@ def test_select_action_history_runs_each_frame_through_the_backbone_once():
     torch.testing.assert_close(chunk0, policy.predict_action_chunk(naive0), atol=1e-5, rtol=0)
 
 
+def test_replanning_every_third_frame_repeats_the_command_clamped_near_the_joints(monkeypatch):
+    policy = make_policy(replan_every=3, ema_alpha=None)  # δmax = 0.2
+    plans = []
+
+    def chunk_of_the_plan(batch):
+        plans.append(len(plans))
+        return policy._action_from_raw(torch.full((1, 15, 6), 1.0 + len(plans)))  # targets 2, 3, ... rad
+
+    monkeypatch.setattr(policy, "predict_action_chunk", chunk_of_the_plan)
+
+    def command_at(measured):  # one select_action call at these measured joints (rad) → the command in rad
+        state = (torch.full((1, 6), measured) - policy.state_offset) / (policy.state_scale + 1e-8)
+        cmd = policy.select_action({"observation.state": state})
+        return float((cmd * policy.action_scale + policy.action_offset).mean())
+
+    policy.reset()
+    commands = [command_at(m) for m in (1.7, 1.8, 1.95, 2.5, 2.6)]
+    # Plans on calls 1 and 4 only; call 1 commands target 2.0 (within 0.2 of 1.7 → 1.9); calls 2 and 3 repeat it,
+    # clamped near the joints measured then (1.9 stays; 1.95 - 0.2 = 1.75 < 1.9 stays); call 4 plans target 3.0,
+    # clamped to 2.5 + 0.2; call 5 repeats 2.7 (within 0.2 of 2.6).
+    assert plans == [0, 1]
+    assert commands == pytest.approx([1.9, 1.9, 1.9, 2.7, 2.7], abs=1e-5)
+    policy.reset()
+    command_at(0.0)
+    assert plans == [0, 1, 2] and policy.planned_last_step  # a reset starts a new cycle with a plan
+    # The repeated command is re-clamped when the joints move away from it (a disturbance: the safety bound holds).
+    assert command_at(-0.5) == pytest.approx(-0.3, abs=1e-5) and not policy.planned_last_step
+
+
+def test_replanning_every_third_frame_puts_only_the_planned_frames_in_the_history():
+    policy = make_policy(replan_every=3)
+    counter = BackboneCounter(policy)
+    policy.reset()
+    frames = [step_obs(seed=t) for t in range(7)]
+    for obs in frames:
+        policy.select_action(obs)
+    assert counter.images == 3 + 1  # frames 0, 3 and 6, and the goal
+    history = torch.stack([h[0] for h in policy._history], dim=1)
+    planned = torch.cat([policy.encode_images(frames[t][CAM]) for t in (0, 0, 0, 0, 0, 0, 3, 6)])  # one at a time
+    torch.testing.assert_close(history[0], planned, atol=1e-6, rtol=0)
+
+
 def test_goal_image_is_required_at_inference():
     policy = make_policy()
     obs = step_obs()

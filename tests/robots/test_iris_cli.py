@@ -378,13 +378,18 @@ def test_lerobot_train_and_rollout_a_stock_act_policy(session):
     checkpoint = session.train_dir / "checkpoints" / "last" / "pretrained_model"
     assert (checkpoint / "config.json").is_file() and (checkpoint / "model.safetensors").is_file()
 
+    rollout_and_check_the_arm(session, f"--policy.path={checkpoint}")
+
+
+def rollout_and_check_the_arm(session, *args: str) -> None:
+    """3 s of lerobot-rollout from the zero pose: the policy drove the arm, inside the limits, and left it passive."""
     session.set_joints(np.zeros(6))
     t0 = time.perf_counter()
     run_cli(
         "lerobot-rollout",
         "--strategy.type=base",
-        f"--policy.path={checkpoint}",
         *robot_args(session.link, session.cameras),
+        *args,
         "--task=push in",
         "--duration=3",
         f"--fps={FPS}",
@@ -403,3 +408,55 @@ def test_lerobot_train_and_rollout_a_stock_act_policy(session):
     limits = JointLimits.from_model(margin=0.02)
     assert all(limits.contains(c.joints(session.calibration), tol=1e-3) for c in stiff)
     assert not np.any(cycles[-1].kp_rotor) and not np.any(cycles[-1].kd_rotor)  # left passive
+
+
+def test_lerobot_rollout_a_goal_conditioned_policy_with_the_goal_frame_of_a_take(session):
+    """act_goal_cvae on the arm: the goal is the recorded take's last frame (iris-goal-frame), given to the robot as
+    --robot.goal_image, so that lerobot-rollout feeds observation.images.goal; the policy plans at 10 Hz."""
+    if getattr(session, "recorded", None) is None:
+        pytest.fail("no recorded dataset: test_lerobot_record_kinesthetic_with_a_camera must run (and pass) first")
+    import cv2
+    import torch
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from lerobot.utils.feature_utils import dataset_to_policy_features
+
+    from lerobot_iris.policies.act_goal_cvae.configuration_act_goal_cvae import ActGoalCvaeConfig
+    from lerobot_iris.policies.act_goal_cvae.modeling_act_goal_cvae import ActGoalCvaePolicy
+    from lerobot_iris.policies.act_goal_cvae.processor_act_goal_cvae import make_act_goal_cvae_pre_post_processors
+
+    goal = session.home / "goal.png"
+    run_cli(
+        "iris-goal-frame",
+        f"--dataset-root={session.dataset_root}",
+        f"--repo-id={REPO_ID}",
+        "--episode=0",
+        f"--out={goal}",
+        home=session.home,
+    )
+    ds = LeRobotDataset(REPO_ID, root=session.dataset_root)
+    last = (ds[ds.num_frames - 1]["observation.images.wrist"] * 255).round().byte().permute(1, 2, 0).numpy()
+    assert np.array_equal(cv2.cvtColor(cv2.imread(str(goal)), cv2.COLOR_BGR2RGB), last)  # lossless, RGB
+
+    # An untrained checkpoint with the take's features and stats, small enough to plan quickly on a loaded CPU.
+    features = dataset_to_policy_features(ds.meta.features)
+    torch.manual_seed(0)
+    config = ActGoalCvaeConfig(
+        device="cpu",
+        pretrained_backbone_weights=None,
+        push_to_hub=False,
+        dim_model=64,
+        n_heads=2,
+        dim_feedforward=128,
+        n_encoder_layers=1,
+        n_decoder_layers=1,
+        input_features={k: f for k, f in features.items() if k != "action"},
+        output_features={"action": features["action"]},
+    )
+    checkpoint = session.home / "act_goal_cvae"
+    policy = ActGoalCvaePolicy(config, dataset_stats=ds.meta.stats)
+    for part in (policy, *make_act_goal_cvae_pre_post_processors(config, ds.meta.stats)):
+        part.save_pretrained(checkpoint)
+
+    rollout_and_check_the_arm(
+        session, f"--policy.path={checkpoint}", "--policy.replan_every=3", f"--robot.goal_image={goal}"
+    )

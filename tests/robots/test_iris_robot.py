@@ -495,6 +495,46 @@ def test_camera_frames_are_resized_for_the_dataset(emulator, make_robot):
     assert not robot.cameras["wrist"].is_connected
 
 
+def test_a_goal_image_file_is_returned_as_the_goal_image_of_every_observation(emulator, make_robot, tmp_path):
+    import cv2
+
+    from lerobot_iris.cameras import PatternCameraConfig
+
+    rgb = np.zeros((480, 640, 3), np.uint8)
+    rgb[:240, :, 0] = 255  # top half red, bottom half blue (RGB): the channel order must survive the file
+    rgb[240:, :, 2] = 255
+    path = tmp_path / "goal.png"
+    cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+    camera = {"wrist": PatternCameraConfig(width=640, height=480, fps=30)}
+    robot = make_robot(emulator.port, cameras=camera, goal_image=str(path))
+    assert robot.observation_features["goal"] == (224, 224, 3)  # resized like the camera frames
+    robot.connect(calibrate=False)
+    robot.calibrate_at_current_pose()
+    goal = robot.get_observation()["goal"]
+    assert goal.shape == (224, 224, 3) and goal.dtype == np.uint8
+    assert tuple(goal[50, 100]) == (255, 0, 0) and tuple(goal[170, 100]) == (0, 0, 255)
+    goal[:] = 0  # a caller drawing on one observation's goal does not change the next one's
+    assert robot.get_observation()["goal"][50, 100, 0] == 255
+    robot.disconnect()
+
+
+def test_a_missing_or_unreadable_goal_image_is_a_clear_error(emulator, make_robot, tmp_path):
+    from lerobot_iris.robots.iris.config_iris import IrisConfig
+
+    with pytest.raises(FileNotFoundError, match="goal_image: no such file"):
+        IrisConfig(port=emulator.port, goal_image=str(tmp_path / "nowhere.png"))
+    (tmp_path / "not-a-picture.png").write_text("hello")
+    with pytest.raises(ValueError, match="not an image OpenCV can read"):
+        make_robot(emulator.port, goal_image=str(tmp_path / "not-a-picture.png"))
+    import cv2
+
+    from lerobot_iris.cameras import PatternCameraConfig
+
+    cv2.imwrite(str(tmp_path / "goal.png"), np.zeros((8, 8, 3), np.uint8))
+    with pytest.raises(ValueError, match="a camera is already named 'goal'"):
+        make_robot(emulator.port, cameras={"goal": PatternCameraConfig()}, goal_image=str(tmp_path / "goal.png"))
+
+
 def test_a_second_robot_on_the_same_port_is_refused_before_it_touches_the_bus(emulator, robot, make_robot):
     rec = CommandRecorder(emulator)
     second = make_robot(emulator.port, id="second")

@@ -41,7 +41,8 @@ class ActGoalCvaeConfig(PreTrainedConfig):
     Args:
         n_obs_steps: History length S (frames of camera features + joints). Paper: 8.
         chunk_size: Prediction horizon H (future joint positions per forward pass). Paper: 15.
-        n_action_steps: Kept at 1: the policy re-plans every step (receding horizon).
+        n_action_steps: Kept at 1: each plan commands one target of its chunk, q̂_{t+k} (receding horizon; how
+            often it plans is ``replan_every``).
         image_size: (H, W) the backbone sees; other sizes are resized inside the policy (bilinear). None: no resize.
         pretrained_backbone_weights: torchvision weights name (e.g. "ResNet18_Weights.IMAGENET1K_V1", loaded offline
             from ``$TORCH_HOME/hub/checkpoints/resnet18-f37072fd.pth``), a path to a local ``.pth`` / ``.safetensors``
@@ -60,12 +61,19 @@ class ActGoalCvaeConfig(PreTrainedConfig):
             augmented or changed images are recomputed). Outputs equal the uncached path.
         backbone_feature_cache_dir: optional folder where the feature cache is saved (with each checkpoint) and
             reloaded from, in a file named by the cache key.
-        lookahead: k in the paper's q̂_{t+k}: the chunk predicts q̂_{t+1} .. q̂_{t+H}, and the command is q̂_{t+k},
-            i.e. chunk index k − 1 (paper: k = 1, the chunk's first target; 1 <= k <= chunk_size). The paper's loop
-            ran at 10 Hz, so its k = 1 led the arm by 100 ms; at the simulator's 30 Hz, k = 1 leads by 33 ms. Each
-            command then asks for only a few milliradians more than the measured joints, and a policy whose
-            prediction error is larger than that commands too little: the arm creeps and stops (measured in the
-            README, "Why the learned policy stops short"). ``iris-benchmark --lookahead`` evaluates another k.
+        lookahead: k in the paper's q̂_{t+k}: the chunk predicts q̂_{t+1} .. q̂_{t+H} (one dataset frame apart), and
+            the command is q̂_{t+k}, i.e. chunk index k − 1 (paper: k = 1, the chunk's first target;
+            1 <= k <= chunk_size). At 30 fps, k = 1 asks for one frame (33 ms) of motion beyond the measured joints:
+            a few milliradians, less than the error of a policy trained on a CPU budget, and such a policy creeps and
+            stops, whether it re-plans at 30 Hz or, as the paper, at 10 Hz (measured in the README, "Why the
+            learned policy stops short"). ``iris-benchmark --lookahead`` evaluates another k.
+        replan_every: the policy plans on every n-th ``select_action`` call (frame) after a ``reset()``, the first
+            included, and repeats its last command on the calls between, clamped again near the joints measured
+            then. Only the frames it plans on join the history. The paper plans at 10 Hz over 30 Hz frames, i.e.
+            n = 3, which also keeps a CPU (50-70 ms per plan on 2 cores) within 33 ms per frame on average. The
+            default is 1, every frame: the training clips' history frames are one frame apart, and so are the
+            deployment history's only when the policy plans on every frame (at n = 3 they are three apart, as on the
+            paper's arm). ``iris-benchmark --replan-every`` evaluates another n.
         ema_alpha: α of the command EMA, cmd = α·target + (1 − α)·cmd_prev (None: off). Paper: 0.3. After a
             reset the previous command is the measured joint position.
         max_joint_step: δmax (rad): the command is clamped to within this distance of the measured joints (None: off).
@@ -133,6 +141,7 @@ class ActGoalCvaeConfig(PreTrainedConfig):
 
     # Deployment (iris_facts.md §7).
     lookahead: int = 1
+    replan_every: int = 1
     ema_alpha: float | None = 0.3
     max_joint_step: float | None = 0.2
 
@@ -153,7 +162,10 @@ class ActGoalCvaeConfig(PreTrainedConfig):
         if self.n_obs_steps < 1:
             raise ValueError(f"`n_obs_steps` must be at least 1. Got {self.n_obs_steps}.")
         if self.n_action_steps != 1:
-            raise ValueError(f"`n_action_steps` must be 1: the policy re-plans every step. Got {self.n_action_steps}.")
+            raise ValueError(
+                "`n_action_steps` must be 1: each plan commands one target, q̂_{t+k} (`replan_every` sets how often "
+                f"the policy plans). Got {self.n_action_steps}."
+            )
         self.validate_deployment()
         if self.dim_model % self.n_heads != 0:
             raise ValueError(f"`dim_model` ({self.dim_model}) must be divisible by `n_heads` ({self.n_heads}).")
@@ -164,6 +176,8 @@ class ActGoalCvaeConfig(PreTrainedConfig):
         """Check the deployment filters' settings; also for a loaded config whose settings were changed after it."""
         if not 1 <= self.lookahead <= self.chunk_size:
             raise ValueError(f"`lookahead` k must be in [1, chunk_size={self.chunk_size}]. Got {self.lookahead}.")
+        if self.replan_every < 1:
+            raise ValueError(f"`replan_every` must be at least 1 (plan on every n-th frame). Got {self.replan_every}.")
         if self.ema_alpha is not None and not 0.0 < self.ema_alpha <= 1.0:
             raise ValueError(f"`ema_alpha` must be in (0, 1] or None. Got {self.ema_alpha}.")
         if self.max_joint_step is not None and self.max_joint_step <= 0:

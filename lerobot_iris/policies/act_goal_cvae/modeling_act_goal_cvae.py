@@ -445,7 +445,11 @@ class ActGoalCvaePolicy(PreTrainedPolicy):
         """Clear the observation history, the goal features and the command filter (start of every episode)."""
         self._history: deque[tuple[Tensor, Tensor]] = deque(maxlen=self.config.n_obs_steps)
         self._goal_keypoints: Tensor | None = None
-        self._last_command: Tensor | None = None
+        self._last_command: Tensor | None = None  # radians, the filters' state (None while both are off)
+        self._last_output: Tensor | None = None  # the normalised command last returned
+        self._calls_since_reset = 0
+        # Whether the last select_action call ran the model (False on the calls between plans; see `replan_every`).
+        self.planned_last_step = False
 
     # inference_mode, not just no_grad: no version counters or views tracked, ~15 % off the transformer's time on CPU.
     # lerobot-eval and lerobot-rollout call select_action inside inference_mode too. (encode_images stays no_grad:
@@ -470,18 +474,32 @@ class ActGoalCvaePolicy(PreTrainedPolicy):
     def select_action(self, batch: dict[str, Tensor]) -> Tensor:
         """One normalised joint command: q̂_{t+k} of a fresh chunk, EMA-filtered, then clamped near the measured joints.
 
-        The filters run in radians (see `ActGoalCvaeConfig`); the returned command is normalised with the action stats
-        so that the standard postprocessor turns it back into radians.
+        The policy plans on every ``replan_every``-th call after a ``reset()`` (the first included); on the calls
+        between, the observation is not used and the last command is repeated, clamped again near the joints measured
+        now. The filters run in radians (see `ActGoalCvaeConfig`); the returned command is normalised with the action
+        stats so that the standard postprocessor turns it back into radians.
         """
+        self.planned_last_step = self._calls_since_reset % self.config.replan_every == 0
+        self._calls_since_reset += 1
+        if self.planned_last_step:
+            self._last_output = self._plan_command(batch)
+        elif self.config.max_joint_step is not None:
+            self._last_command = self.clamp_near(self._last_command, self._measured_joints(batch))
+            self._last_output = self._action_from_raw(self._last_command)
+        return self._last_output
+
+    def _plan_command(self, batch: dict[str, Tensor]) -> Tensor:
         chunk = self.predict_action_chunk(batch)
         target = chunk[:, self.config.lookahead - 1]
         if self.config.ema_alpha is None and self.config.max_joint_step is None:
             return target
-        target_raw = self._action_to_raw(target)
-        state = batch[OBS_STATE][..., : self.config.joint_dims]
-        measured_raw = self._state_to_raw(state[:, self.config.n_obs_steps - 1] if state.dim() == 3 else state)
-        command = self.filter_command(target_raw, measured_raw)
+        command = self.filter_command(self._action_to_raw(target), self._measured_joints(batch))
         return self._action_from_raw(command)
+
+    def _measured_joints(self, batch: dict[str, Tensor]) -> Tensor:
+        """The current joint positions in radians (the last history frame of a windowed batch)."""
+        state = batch[OBS_STATE][..., : self.config.joint_dims]
+        return self._state_to_raw(state[:, self.config.n_obs_steps - 1] if state.dim() == 3 else state)
 
     def filter_command(self, target: Tensor, measured: Tensor) -> Tensor:
         """The deployment filters in radians: cmd = clamp(α·target + (1 − α)·cmd_prev, measured ± δmax).
@@ -493,10 +511,14 @@ class ActGoalCvaePolicy(PreTrainedPolicy):
             previous = measured if self._last_command is None else self._last_command
             command = self.config.ema_alpha * target + (1.0 - self.config.ema_alpha) * previous
         if self.config.max_joint_step is not None:
-            step = self.config.max_joint_step
-            command = torch.maximum(torch.minimum(command, measured + step), measured - step)
+            command = self.clamp_near(command, measured)
         self._last_command = command
         return command
+
+    def clamp_near(self, command: Tensor, measured: Tensor) -> Tensor:
+        """The safety bound: ``command`` clamped to within ``max_joint_step`` (rad) of the measured joints."""
+        step = self.config.max_joint_step
+        return torch.maximum(torch.minimum(command, measured + step), measured - step)
 
     def forward(self, batch: dict[str, Tensor], reduction: str = "mean") -> tuple[Tensor, dict]:
         """Training / validation loss on a windowed batch from the dataset."""
@@ -640,7 +662,9 @@ class ActGoalCvaePolicy(PreTrainedPolicy):
             if self._goal_keypoints is None:
                 if GOAL_IMAGE_KEY not in batch:
                     raise KeyError(
-                        f"act_goal_cvae needs the goal image `{GOAL_IMAGE_KEY}` in the observation at inference."
+                        f"act_goal_cvae needs the goal image `{GOAL_IMAGE_KEY}` in the observation at inference (the "
+                        "simulator provides it; on the arm, give the robot a picture of the goal framing: "
+                        "--robot.goal_image=goal.png, e.g. from iris-goal-frame)."
                     )
                 self._goal_keypoints = self.encode_images(batch[GOAL_IMAGE_KEY])
             goal = self._goal_keypoints

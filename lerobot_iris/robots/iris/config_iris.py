@@ -13,11 +13,17 @@ The wrist camera: IRIS carries an Intel RealSense D435. Its colour stream is con
 (``{wrist: {type: opencv, index_or_path: /dev/video0, width: 640, height: 480, fps: 30}}``). Frames are resized to
 ``image_size`` (224 × 224 by default, the paper's squash of 640 × 480) so that datasets from the real arm and from the
 simulator have the same image shape.
+
+The goal image: a goal-conditioned policy (``act_goal_cvae``, ``vanilla_bc``) needs the shot's final framing as
+``observation.images.goal``. ``--robot.goal_image=goal.png`` (e.g. the last wrist frame of a demonstration, written by
+``iris-goal-frame``) makes the robot return that picture, resized like the camera frames, as the ``goal`` image of
+every observation, so that ``lerobot-rollout`` passes it to the policy.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from lerobot.cameras import CameraConfig
 from lerobot.robots.config import RobotConfig
@@ -91,6 +97,9 @@ class IrisConfig(RobotConfig):
     cameras: dict[str, CameraConfig] = field(default_factory=dict)
     # Camera frames are resized to (height, width) before they are returned; None keeps the camera's size.
     image_size: tuple[int, int] | None = (224, 224)
+    # A picture of the shot's goal framing (any file OpenCV reads), returned as the `goal` image of every observation
+    # (see the module docstring). None: no goal image.
+    goal_image: str | None = None
 
     def __post_init__(self):
         super().__post_init__()
@@ -111,5 +120,7 @@ class IrisConfig(RobotConfig):
             )
         if self.realtime_priority is not None and not 1 <= self.realtime_priority <= 99:
             raise ValueError(f"realtime_priority must be 1-99 (Linux SCHED_FIFO) or None, got {self.realtime_priority}")
+        if self.goal_image is not None and not Path(self.goal_image).is_file():
+            raise FileNotFoundError(f"IrisConfig.goal_image: no such file {self.goal_image!r}")
         if self.max_relative_target is not None and self.max_relative_target <= 0:
             raise ValueError(f"max_relative_target must be positive or None, got {self.max_relative_target}")

@@ -4,8 +4,8 @@
 ``max_relative_target`` around the measured position, and hands them to the 200 Hz control loop, which filters,
 ramps and sends them as impedance commands (:mod:`.control_thread`; by default in a process of its own, see
 :mod:`.controller`). ``get_observation`` returns calibrated joint positions, velocities and estimated torques (output
-side, SI) and the camera frames. Faults on the bus or in a motor make the arm safe at once and are raised as
-:class:`~lerobot_iris.control.SafetyError` on the next call.
+side, SI), the camera frames and, with ``goal_image``, the goal picture. Faults on the bus or in a motor make the arm
+safe at once and are raised as :class:`~lerobot_iris.control.SafetyError` on the next call.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from lerobot_iris.control import (
     clip_relative,
     validate_target,
 )
-from lerobot_iris.features import POSITION_KEYS, TORQUE_KEYS, VELOCITY_KEYS
+from lerobot_iris.features import GOAL_CAMERA_KEY, POSITION_KEYS, TORQUE_KEYS, VELOCITY_KEYS
 from lerobot_iris.robots.iris import registry
 from lerobot_iris.robots.iris.config_iris import IrisConfig
 from lerobot_iris.robots.iris.controller import BusConnectionError, start_controller
@@ -49,6 +49,7 @@ class Iris(Robot):
         from lerobot.cameras.utils import make_cameras_from_configs
 
         self.cameras = make_cameras_from_configs(config.cameras)
+        self.goal_image = None if config.goal_image is None else self._load_goal_image(config.goal_image)
         self.control = None  # the 200 Hz controller (its own process by default), which owns the motor bus
         self._teach = config.teach_mode
         self._teach_damping = config.teach_damping
@@ -60,7 +61,20 @@ class Iris(Robot):
         for name, cam in self.config.cameras.items():
             height, width = self.config.image_size or (cam.height, cam.width)
             features[name] = (height, width, 3)
+        if self.goal_image is not None:
+            features[GOAL_CAMERA_KEY] = self.goal_image.shape
         return features
+
+    def _load_goal_image(self, path: str) -> np.ndarray:
+        """The goal picture as an RGB uint8 (H, W, 3) frame, resized like the camera frames."""
+        import cv2
+
+        if GOAL_CAMERA_KEY in self.config.cameras:
+            raise ValueError(f"IrisConfig.goal_image: a camera is already named {GOAL_CAMERA_KEY!r}")
+        bgr = cv2.imread(path, cv2.IMREAD_COLOR)
+        if bgr is None:
+            raise ValueError(f"IrisConfig.goal_image: {path!r} is not an image OpenCV can read")
+        return self._resize(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
 
     @property
     def _scalar_keys(self) -> tuple[str, ...]:
@@ -195,6 +209,8 @@ class Iris(Robot):
             obs.update({k: float(v) for k, v in zip(keys, values, strict=True)})
         for name, cam in self.cameras.items():
             obs[name] = self._resize(cam.read_latest())
+        if self.goal_image is not None:
+            obs[GOAL_CAMERA_KEY] = self.goal_image.copy()  # a copy per observation, as a camera gives a new frame
         return obs
 
     def _resize(self, frame: np.ndarray) -> np.ndarray:
