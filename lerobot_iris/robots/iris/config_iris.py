@@ -29,6 +29,7 @@ from lerobot.cameras import CameraConfig
 from lerobot.robots.config import RobotConfig
 
 from lerobot_iris.control import defaults
+from lerobot_iris.features import GOAL_CAMERA_KEY
 
 
 def d435_wrist_camera(serial_number_or_name: str, fps: int = 30) -> dict[str, CameraConfig]:
@@ -122,5 +123,7 @@ class IrisConfig(RobotConfig):
             raise ValueError(f"realtime_priority must be 1-99 (Linux SCHED_FIFO) or None, got {self.realtime_priority}")
         if self.goal_image is not None and not Path(self.goal_image).is_file():
             raise FileNotFoundError(f"IrisConfig.goal_image: no such file {self.goal_image!r}")
+        if self.goal_image is not None and GOAL_CAMERA_KEY in self.cameras:
+            raise ValueError(f"IrisConfig.goal_image: a camera is already named {GOAL_CAMERA_KEY!r}")
         if self.max_relative_target is not None and self.max_relative_target <= 0:
             raise ValueError(f"max_relative_target must be positive or None, got {self.max_relative_target}")

@@ -69,8 +69,6 @@ class Iris(Robot):
         """The goal picture as an RGB uint8 (H, W, 3) frame, resized like the camera frames."""
         import cv2
 
-        if GOAL_CAMERA_KEY in self.config.cameras:
-            raise ValueError(f"IrisConfig.goal_image: a camera is already named {GOAL_CAMERA_KEY!r}")
         bgr = cv2.imread(path, cv2.IMREAD_COLOR)
         if bgr is None:
             raise ValueError(f"IrisConfig.goal_image: {path!r} is not an image OpenCV can read")
