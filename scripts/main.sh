@@ -52,8 +52,9 @@ train() {  # name, config file, steps
     echo "[main] $name: reusing $dir (delete it to retrain)"; return
   fi
   rm -rf "$dir"
-  # One torch thread per process: the two data-loader workers already keep both cores busy decoding frames, and an
-  # oversubscribed OpenMP pool in the training process makes each step ~10x slower on this 2-core machine.
+  # One torch thread per process: beside the two data-loader workers, two threads in the training process made a warm
+  # step slower here (1.07 vs 0.81 s at batch 32, with the decoded frames kept), and ~10x slower when the workers
+  # still decoded every frame of every window.
   OMP_NUM_THREADS=1 lerobot-train --config_path="$config" --dataset.repo_id=local/iris_sim --dataset.root="$out/data" \
     --policy.pretrained_backbone_weights="$weights" --policy.backbone_feature_cache_dir="$out/feature_cache" \
     --steps="$steps" --save_freq="$steps" --output_dir="$dir" --job_name="$name"

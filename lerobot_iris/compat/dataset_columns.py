@@ -5,7 +5,9 @@ format transform, ``datasets`` 4.x answers that by fetching the whole rows and t
 ``Column.__getitem__``: "the formatting transform may require all columns"), so a training sample of ACT-CVAE
 (9 observation frames, 15 actions) decoded 34 PNG images where it needs 10. Here each key is read from a one-column
 view of the same dataset (``select_columns``, which keeps the transform): the same tensors, about a third of the
-decoding (``tests/policies/test_dataset_columns.py`` checks both).
+decoding (``tests/policies/test_dataset_columns.py`` checks both). The frames of image keys are also kept decoded in
+memory, up to a budget, so that each is decoded once per process rather than once per window
+(:mod:`lerobot_iris.compat.decoded_frames`).
 
 Applied when ``lerobot_iris`` is imported (LeRobot imports it on every CLI start), only where the installed LeRobot
 has the method this replaces with the signature it expects; ``LEROBOT_IRIS_KEEP_LEROBOT_DATASET_READER=1`` leaves
@@ -26,6 +28,9 @@ DISABLE_ENV = "LEROBOT_IRIS_KEEP_LEROBOT_DATASET_READER"
 def _query_hf_dataset_by_column(self, query_indices: dict[str, list[int]]) -> dict:
     import torch
 
+    from lerobot_iris.compat import decoded_frames
+
+    image_keys = set(self._meta.image_keys)
     result: dict = {}
     for key, q_idx in query_indices.items():
         if key in self._meta.video_keys:
@@ -33,7 +38,12 @@ def _query_hf_dataset_by_column(self, query_indices: dict[str, list[int]]) -> di
         relative = (
             q_idx if self._absolute_to_relative_idx is None else [self._absolute_to_relative_idx[i] for i in q_idx]
         )
-        result[key] = torch.stack(_column_view(self, key)[relative][key])
+        view = _column_view(self, key)
+        if key in image_keys:  # and each image frame decoded once per process (see decoded_frames)
+            frames = decoded_frames.read_frames(self, key, relative, lambda rows, view=view, key=key: view[rows][key])
+        else:
+            frames = view[relative][key]
+        result[key] = torch.stack(frames)
     return result
 
 
@@ -73,4 +83,32 @@ def apply() -> bool:
         return False
     _ORIGINAL["query"] = current
     DatasetReader._query_hf_dataset = _query_hf_dataset_by_column
+    if _pickles_by_default(DatasetReader):
+        DatasetReader.__reduce_ex__ = _reduce_reader_with_the_fix
+    else:
+        logger.debug("LeRobot's DatasetReader pickles itself; DataLoader workers started by spawn run without the fix")
     return True
+
+
+# lerobot-train starts its DataLoader workers with "spawn" (its `dataloader_multiprocessing_context` default): a fresh
+# interpreter that unpickles the dataset and never imports this package, so the class patched above would be LeRobot's
+# own there. A reader therefore pickles through `_unpickle_reader`, which applies the fix in the receiving process
+# before the reader is rebuilt. (A forked worker inherits the patched class and needs none of this.)
+
+
+def _pickles_by_default(cls) -> bool:
+    return (
+        cls.__reduce_ex__ in (object.__reduce_ex__, _reduce_reader_with_the_fix)
+        and cls.__reduce__ is object.__reduce__
+        and all("__getstate__" not in vars(base) for base in cls.__mro__[:-1])
+    )
+
+
+def _reduce_reader_with_the_fix(self, protocol):
+    state = {key: value for key, value in vars(self).items() if not key.startswith("_iris_")}  # views, kept frames
+    return _unpickle_reader, (type(self),), state
+
+
+def _unpickle_reader(cls):
+    apply()
+    return cls.__new__(cls)
