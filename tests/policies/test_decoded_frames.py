@@ -1,5 +1,7 @@
 """Decoded frames kept in memory (lerobot_iris.compat.decoded_frames): the same samples, each frame decoded once."""
 
+import gc
+
 import datasets.features.image as hf_image
 import pytest
 import torch
@@ -15,6 +17,7 @@ SAMPLES = (0, 5, 6, 17, 40, 41, 95)  # overlapping windows, episode starts (padd
 @pytest.fixture(autouse=True)
 def column_wise_reader():
     assert dataset_columns.apply()  # as importing lerobot_iris does in lerobot-train
+    gc.collect()  # readers of earlier tests go now, not while a test counts the bytes held
 
 
 @pytest.fixture
