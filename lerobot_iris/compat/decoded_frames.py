@@ -3,8 +3,8 @@
 A training sample of ACT-CVAE reads 10 frames of its camera: 8 of history and the episode's last frame as the goal.
 Each frame is in 8 windows and the goal frame in every window of its episode, so the stock reader decodes every PNG
 dozens of times an epoch. With the backbone features cached, that decoding (PIL and ``ToTensor``, ~4 ms per 224²
-frame here) is most of what a DataLoader worker does, and it held ``lerobot-train`` near 33 samples/s on this 2-core
-CPU.
+frame here) is most of what a DataLoader worker does. Keeping the frames took ``lerobot-train`` from 32.2 to 37.4
+samples/s on this 2-core CPU (``benchmarks/bench_lerobot_train.py``, column-wise reads both).
 
 This keeps the decoded frames of image keys (not video keys) in memory as uint8. That is what an 8-bit PNG holds, and
 LeRobot's tensor is exactly ``uint8 / 255`` in float32, so a kept frame comes back bit for bit the same. Frames that

@@ -114,3 +114,15 @@ def collate(ds, indices) -> dict:
         else:
             out[key] = [it[key] for it in items]
     return out
+
+
+def assert_same_samples(expected: list[dict], actual: list[dict]) -> None:
+    """Dataset samples equal key for key, tensors bit for bit and of the same dtype."""
+    for a, b in zip(expected, actual, strict=True):
+        assert a.keys() == b.keys()
+        for key in a:
+            if isinstance(a[key], torch.Tensor):
+                assert a[key].dtype == b[key].dtype
+                torch.testing.assert_close(a[key], b[key], rtol=0, atol=0)
+            else:
+                assert a[key] == b[key]

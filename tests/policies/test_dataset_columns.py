@@ -1,25 +1,9 @@
 """The fix for LeRobot 0.6.1's dataset reader (lerobot_iris.compat.dataset_columns): same samples, fewer decodes."""
 
-import datasets.features.image as hf_image
-import pytest
-import torch
-from act_goal_cvae_helpers import load_dataset, make_cfg
+from act_goal_cvae_helpers import assert_same_samples, load_dataset, make_cfg
 from lerobot.datasets.dataset_reader import DatasetReader
 
 from lerobot_iris.compat import dataset_columns
-
-
-@pytest.fixture
-def count_decodes(monkeypatch):
-    calls = [0]
-    original = hf_image.Image.decode_example
-
-    def counted(self, *args, **kwargs):
-        calls[0] += 1
-        return original(self, *args, **kwargs)
-
-    monkeypatch.setattr(hf_image.Image, "decode_example", counted)
-    return calls
 
 
 def _items(ds, count_decodes) -> tuple[list[dict], int]:
@@ -39,13 +23,7 @@ def test_column_wise_reads_give_the_same_samples_with_a_third_of_the_decoding(
     assert dataset_columns.apply()
     assert DatasetReader._query_hf_dataset is dataset_columns._query_hf_dataset_by_column
     after, decodes_after = _items(ds, count_decodes)
-    for a, b in zip(before, after, strict=True):
-        assert a.keys() == b.keys()
-        for key in a:
-            if isinstance(a[key], torch.Tensor):
-                torch.testing.assert_close(a[key], b[key], rtol=0, atol=0)
-            else:
-                assert a[key] == b[key]
+    assert_same_samples(before, after)
     # 9 + 1 (goal) frames of the camera key, plus the item's own row; before: the image of every row read for the
     # state (9) and action (15) columns too.
     assert decodes_after <= 11 < 30 <= decodes_before, (decodes_before, decodes_after)

@@ -2,10 +2,9 @@
 
 import gc
 
-import datasets.features.image as hf_image
 import pytest
 import torch
-from act_goal_cvae_helpers import load_dataset, make_cfg
+from act_goal_cvae_helpers import assert_same_samples, load_dataset, make_cfg
 from lerobot.datasets.dataset_reader import DatasetReader
 
 from lerobot_iris.compat import dataset_columns, decoded_frames
@@ -20,34 +19,10 @@ def column_wise_reader():
     gc.collect()  # readers of earlier tests go now, not while a test counts the bytes held
 
 
-@pytest.fixture
-def count_decodes(monkeypatch):
-    calls = [0]
-    original = hf_image.Image.decode_example
-
-    def counted(self, *args, **kwargs):
-        calls[0] += 1
-        return original(self, *args, **kwargs)
-
-    monkeypatch.setattr(hf_image.Image, "decode_example", counted)
-    return calls
-
-
 def _read(ds, count_decodes) -> tuple[list[dict], int]:
     count_decodes[0] = 0
     items = [ds[i] for i in SAMPLES]
     return items, count_decodes[0]
-
-
-def _assert_same_samples(expected: list[dict], actual: list[dict]) -> None:
-    for a, b in zip(expected, actual, strict=True):
-        assert a.keys() == b.keys()
-        for key in a:
-            if isinstance(a[key], torch.Tensor):
-                assert a[key].dtype == b[key].dtype
-                torch.testing.assert_close(a[key], b[key], rtol=0, atol=0)
-            else:
-                assert a[key] == b[key]
 
 
 def test_kept_frames_give_the_same_samples_and_each_frame_is_decoded_once(
@@ -60,8 +35,8 @@ def test_kept_frames_give_the_same_samples_and_each_frame_is_decoded_once(
     ds = load_dataset(tiny_dataset_root, make_cfg())  # 8 history frames + the goal frame per sample
     first, decodes_first = _read(ds, count_decodes)
     again, decodes_again = _read(ds, count_decodes)
-    _assert_same_samples(reference, first)
-    _assert_same_samples(reference, again)
+    assert_same_samples(reference, first)
+    assert_same_samples(reference, again)
     # Without the cache: each sample's own row + its 9 window frames. With it, the first pass decodes each distinct
     # frame once (windows overlap and repeat padded frames), the second pass only each sample's own row.
     assert decodes_uncached == len(SAMPLES) * 10
@@ -90,8 +65,8 @@ def test_the_budget_bounds_what_is_kept_and_frames_beyond_it_are_decoded_as_befo
     ds = load_dataset(tiny_dataset_root, make_cfg())
     first, _ = _read(ds, count_decodes)
     again, decodes_again = _read(ds, count_decodes)
-    _assert_same_samples(reference, first)
-    _assert_same_samples(reference, again)
+    assert_same_samples(reference, first)
+    assert_same_samples(reference, again)
     assert decoded_frames.held_bytes() - held_elsewhere == 3 * frame_bytes
     assert decodes_again > len(SAMPLES)  # most frames did not fit, and are decoded again
 
