@@ -146,7 +146,8 @@ def bench_training(size: int, batch_size: int, steps: int, device: str) -> dict:
     results["cache_fill_s"] = time.perf_counter() - t0
     results["cache_entries"] = len(warm._feature_cache)
     times = {name: [] for name in policies}
-    optims = {name: torch.optim.AdamW(p.get_optim_params(), lr=1e-4, weight_decay=1e-4) for name, p in policies.items()}
+    # The optimizer lerobot-train builds: the policy's preset (the fused AdamW).
+    optims = {name: p.config.get_optimizer_preset().build(p.get_optim_params()) for name, p in policies.items()}
     for p in policies.values():
         p.train()
     for i, batch in enumerate(batches):

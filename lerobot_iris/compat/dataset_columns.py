@@ -40,10 +40,10 @@ def _query_hf_dataset_by_column(self, query_indices: dict[str, list[int]]) -> di
         )
         view = _column_view(self, key)
         if key in image_keys:  # and each image frame decoded once per process (see decoded_frames)
-            frames = decoded_frames.read_frames(self, key, relative, lambda rows, view=view, key=key: view[rows][key])
+            decode = lambda rows, view=view, key=key: view[rows][key]  # noqa: E731
+            result[key] = decoded_frames.read_frames(self, key, relative, decode)
         else:
-            frames = view[relative][key]
-        result[key] = torch.stack(frames)
+            result[key] = torch.stack(view[relative][key])
     return result
 
 

@@ -87,29 +87,33 @@ def as_exact_uint8(frame: Tensor) -> Tensor | None:
 
 def from_uint8(pixels: Tensor) -> Tensor:
     """LeRobot's image tensor from its 8-bit pixels: what ``ToTensor`` computes from the decoded PNG."""
-    return pixels.to(torch.float32).div(255)
+    return pixels.to(torch.float32).div_(255)
 
 
-def read_frames(reader, key: str, rows: list[int], decode_rows) -> list[Tensor]:
-    """The float32 frames of image ``key`` at ``rows`` of ``reader.hf_dataset``, decoding only those not kept.
+def read_frames(reader, key: str, rows: list[int], decode_rows) -> Tensor:
+    """The float32 frames of image ``key`` at ``rows`` of ``reader.hf_dataset``, stacked, decoding only those not kept.
 
     ``decode_rows(rows)`` decodes a list of distinct rows and returns their frames in that order. Repeated rows (the
     reader pads an episode's start by repeating its first frame) are decoded once.
     """
     budget = budget_bytes()
     if budget == 0:
-        return list(decode_rows(rows))
+        return torch.stack(list(decode_rows(rows)))
     kept = _kept_frames_of(reader)
     frames = kept.frames(key, reader.hf_dataset)
     missing = sorted({row for row in rows if row not in frames})
-    decoded = dict(zip(missing, decode_rows(missing), strict=True)) if missing else {}
+    if not missing:
+        # Every frame kept (each one after the first epoch): stack the uint8 pixels and convert once, a quarter of the
+        # bytes to stack and one conversion per window instead of one per frame. Elementwise, so the same values.
+        return from_uint8(torch.stack([frames[row] for row in rows]))
+    decoded = dict(zip(missing, decode_rows(missing), strict=True))
     room = budget - held_bytes()
     for row, frame in decoded.items():
         pixels = as_exact_uint8(frame)
         if pixels is not None and pixels.nbytes <= room:
             kept.keep(frames, row, pixels)
             room -= pixels.nbytes
-    return [decoded[row] if row in decoded else from_uint8(frames[row]) for row in rows]
+    return torch.stack([decoded[row] if row in decoded else from_uint8(frames[row]) for row in rows])
 
 
 def _kept_frames_of(reader) -> _KeptFrames:

@@ -1,5 +1,7 @@
-"""act_goal_cvae through the stock `lerobot-train` CLI, then the checkpoint loaded with `from_pretrained`."""
+"""act_goal_cvae through the stock `lerobot-train` CLI (a run, then resumed), then the checkpoint loaded with
+`from_pretrained`."""
 
+import json
 import os
 import subprocess
 import sys
@@ -40,6 +42,13 @@ def test_lerobot_train_cli_then_from_pretrained_and_select_action(tiny_dataset_r
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-5000:]
     ckpt = out_dir / "checkpoints" / "000003" / "pretrained_model"
     assert (ckpt / "model.safetensors").is_file() and (ckpt / "policy_preprocessor.json").is_file()
+    # The policy's training preset, the fused AdamW, is what the run recorded, and a resumed run parses it back.
+    train_config = json.loads((ckpt / "train_config.json").read_text())
+    assert train_config["optimizer"]["type"] == "fused_adamw" and train_config["optimizer"]["fused"] is True
+    resume = [LEROBOT_TRAIN, f"--config_path={ckpt / 'train_config.json'}", "--resume=true", "--steps=4"]
+    result = subprocess.run(resume, env=env, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-5000:]
+    assert (out_dir / "checkpoints" / "000004" / "pretrained_model" / "model.safetensors").is_file()
 
     from lerobot.policies.factory import make_pre_post_processors
 

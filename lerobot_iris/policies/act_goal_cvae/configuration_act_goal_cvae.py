@@ -11,7 +11,8 @@ models or torch modules.
 from dataclasses import dataclass, field
 
 from lerobot.configs import FeatureType, NormalizationMode, PolicyFeature, PreTrainedConfig
-from lerobot.optim import AdamWConfig
+
+from lerobot_iris.policies.optim import FusedAdamWConfig
 
 GOAL_IMAGE_KEY = "observation.images.goal"
 # One extra observation index far past any episode end: LeRobot clamps it to the episode's last frame, which is the
@@ -61,6 +62,10 @@ class ActGoalCvaeConfig(PreTrainedConfig):
             augmented or changed images are recomputed). Outputs equal the uncached path.
         backbone_feature_cache_dir: optional folder where the feature cache is saved (with each checkpoint) and
             reloaded from, in a file named by the cache key.
+        fast_cpu_dropout: draw the dropout masks of CPU training with NumPy (`lerobot_iris.policies.dropout`): the
+            same distribution, seeded from torch's generator, at a third of torch's cost on CPU. False: torch's own.
+        optimizer_fused: train with torch's fused AdamW kernel (`lerobot_iris.policies.optim`): the same update in
+            one kernel instead of a Python loop over the parameters. False: LeRobot's AdamW as it builds it.
         lookahead: k in the paper's q̂_{t+k}: the chunk predicts q̂_{t+1} .. q̂_{t+H} (one dataset frame apart), and
             the command is q̂_{t+k}, i.e. chunk index k − 1 (paper: k = 1, the chunk's first target;
             1 <= k <= chunk_size). At 30 fps, k = 1 asks for one frame (33 ms) of motion beyond the measured joints:
@@ -138,6 +143,8 @@ class ActGoalCvaeConfig(PreTrainedConfig):
     # Training speed.
     cache_backbone_features: bool = True
     backbone_feature_cache_dir: str | None = None
+    fast_cpu_dropout: bool = True
+    optimizer_fused: bool = True
 
     # Deployment (iris_facts.md §7).
     lookahead: int = 1
@@ -183,11 +190,12 @@ class ActGoalCvaeConfig(PreTrainedConfig):
         if self.max_joint_step is not None and self.max_joint_step <= 0:
             raise ValueError(f"`max_joint_step` must be positive or None. Got {self.max_joint_step}.")
 
-    def get_optimizer_preset(self) -> AdamWConfig:
-        return AdamWConfig(
+    def get_optimizer_preset(self) -> FusedAdamWConfig:
+        return FusedAdamWConfig(
             lr=self.optimizer_lr,
             weight_decay=self.optimizer_weight_decay,
             grad_clip_norm=self.optimizer_grad_clip_norm,
+            fused=self.optimizer_fused,
         )
 
     def get_scheduler_preset(self) -> None:

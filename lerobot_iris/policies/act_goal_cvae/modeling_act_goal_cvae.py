@@ -40,6 +40,7 @@ from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION, IMAGENET_STATS, OBS_STATE
 from torch import Tensor, nn
 
+from ..dropout import use_fast_dropout
 from .configuration_act_goal_cvae import GOAL_IMAGE_KEY, ActGoalCvaeConfig
 
 logger = logging.getLogger(__name__)
@@ -393,6 +394,8 @@ class ActGoalCvaePolicy(PreTrainedPolicy):
             probe = self.backbone(torch.zeros(1, 3, *size))
         self.keypoint_dim = 2 * probe.shape[1]
         self.model = self._build_model(config, self.keypoint_dim)
+        if config.fast_cpu_dropout:  # cheaper CPU masks, the same distribution (see `policies/dropout.py`)
+            use_fast_dropout(self.model)
 
         # Joint (un)normalisation in raw radians, for the deployment clamp/EMA and incremental actions. The same
         # numbers as the processors' (both come from the dataset stats); saved with the weights.
