@@ -3,7 +3,8 @@
 1. `select_action` latency per step at 224 × 224: the feature history (one backbone pass per new frame, the goal's
    features cached per episode) vs recomputing all nine backbone passes (8 history frames + goal) every step.
 2. Training samples per second (forward + backward + AdamW step on batches as lerobot-train hands them over): with the
-   backbone feature cache warm vs without the cache.
+   backbone feature cache warm vs without the cache; and, both with the cache warm, the policies' update step
+   (NumPy-drawn dropout masks, fused AdamW) vs torch's dropout and LeRobot's looped AdamW.
 
 Prints a table and, with --out, writes JSON. Numbers are wall-clock on whatever machine runs it; the ratios are what
 matter (both sides run in the same process, interleaved).
@@ -28,9 +29,10 @@ from lerobot_iris.policies.act_goal_cvae.modeling_act_goal_cvae import ActGoalCv
 CAM = "observation.images.wrist"
 
 
-def make_policy(size: int, device: str, cache: bool) -> ActGoalCvaePolicy:
+def make_policy(size: int, device: str, cache: bool, **overrides) -> ActGoalCvaePolicy:
     torch.manual_seed(0)
     cfg = ActGoalCvaeConfig(
+        **overrides,
         device=device,
         pretrained_backbone_weights=None,
         image_size=(size, size),
@@ -136,15 +138,21 @@ def bench_training(size: int, batch_size: int, steps: int, device: str) -> dict:
     n_frames = 200
     batches = train_batches(steps, batch_size, size, n_frames, device)
     results = {}
-    policies = {"cached": make_policy(size, device, cache=True), "uncached": make_policy(size, device, cache=False)}
-    # Warm the cache on every frame once (the first epoch), as lerobot-train would after one pass over the data.
-    warm = policies["cached"]
-    warm.eval()
-    t0 = time.perf_counter()
-    for b in train_batches(max(1, 4 * n_frames // batch_size), batch_size, size, n_frames, device):
-        warm._window_inputs(b, use_cache=True)
-    results["cache_fill_s"] = time.perf_counter() - t0
-    results["cache_entries"] = len(warm._feature_cache)
+    policies = {
+        "cached": make_policy(size, device, cache=True),
+        "uncached": make_policy(size, device, cache=False),
+        # The cache warm too, but torch's dropout and LeRobot's looped AdamW: what the update step's speed-ups give.
+        "torch_update": make_policy(size, device, cache=True, fast_cpu_dropout=False, optimizer_fused=False),
+    }
+    # Warm the caches on every frame once (the first epoch), as lerobot-train would after one pass over the data.
+    for name in ("cached", "torch_update"):
+        warm = policies[name]
+        warm.eval()
+        t0 = time.perf_counter()
+        for b in train_batches(max(1, 4 * n_frames // batch_size), batch_size, size, n_frames, device):
+            warm._window_inputs(b, use_cache=True)
+        results.setdefault("cache_fill_s", time.perf_counter() - t0)  # the first's (both fill the same frames)
+        results.setdefault("cache_entries", len(warm._feature_cache))
     times = {name: [] for name in policies}
     # The optimizer lerobot-train builds: the policy's preset (the fused AdamW).
     optims = {name: p.config.get_optimizer_preset().build(p.get_optim_params()) for name, p in policies.items()}
@@ -164,6 +172,7 @@ def bench_training(size: int, batch_size: int, steps: int, device: str) -> dict:
     for name, ts in times.items():
         results[f"train_samples_per_s_{name}"] = batch_size / statistics.median(ts)
     results["train_speedup"] = results["train_samples_per_s_cached"] / results["train_samples_per_s_uncached"]
+    results["update_speedup"] = results["train_samples_per_s_cached"] / results["train_samples_per_s_torch_update"]
     results["cache_mismatches"] = policies["cached"]._feature_cache.mismatches
     return results
 
@@ -200,6 +209,7 @@ def main() -> None:
     rows = [
         ("select_action median (ms)", res["select_action_ms_median_history"], res["select_action_ms_median_recompute"]),
         ("train samples/s", res["train_samples_per_s_cached"], res["train_samples_per_s_uncached"]),
+        ("  with torch's update", res["train_samples_per_s_cached"], res["train_samples_per_s_torch_update"]),
     ]
     where = f"{res['device']} ({res['torch_threads']} threads)"
     print(f"\nact_goal_cvae on {where}, {args.size} px, batch {args.batch_size}")
@@ -207,7 +217,10 @@ def main() -> None:
     for name, fast, naive in rows:
         ratio = naive / fast if "ms" in name else fast / naive
         print(f"{name:28s} {fast:12.2f} {naive:12.2f} {ratio:7.1f}x")
-    print("(fast path: feature history / warm feature cache; naive: 9 backbone passes per step / no cache)")
+    print(
+        "(fast path: feature history / warm feature cache, NumPy dropout masks, fused AdamW; naive: 9 backbone passes "
+        "per step / no cache; torch's update: the cache, torch's dropout and the looped AdamW)"
+    )
     print("parameters:", json.dumps(res["parameters"]))
     if args.out:
         from pathlib import Path
