@@ -19,7 +19,7 @@ from torch import Tensor, nn
 _SEED_LIMIT = 2**63 - 1
 
 
-class Dropout(nn.Dropout):
+class FastCpuDropout(nn.Dropout):
     """`nn.Dropout` with NumPy-drawn masks for CPU tensors in training (see the module docstring)."""
 
     def forward(self, input: Tensor) -> Tensor:
@@ -32,7 +32,7 @@ class Dropout(nn.Dropout):
 
 
 def use_fast_dropout(module: nn.Module) -> nn.Module:
-    """Replace every `nn.Dropout` in ``module`` (in place) by `Dropout` with the same p; returns ``module``.
+    """Replace every `nn.Dropout` in ``module`` (in place) by `FastCpuDropout` with the same p; returns ``module``.
 
     Dropout layers hold no parameters, so checkpoints are unchanged. The attention-weight dropout inside
     `nn.MultiheadAttention` is a functional call, not a module, and stays torch's (its tensors are small).
@@ -40,5 +40,5 @@ def use_fast_dropout(module: nn.Module) -> nn.Module:
     for parent in module.modules():
         for name, child in list(parent.named_children()):
             if type(child) is nn.Dropout:
-                setattr(parent, name, Dropout(child.p, child.inplace))
+                setattr(parent, name, FastCpuDropout(child.p, child.inplace))
     return module

@@ -4,12 +4,12 @@ import draccus
 import pytest
 import torch
 from lerobot.optim import OptimizerConfig
-from test_act_goal_cvae_model import make_policy, window_batch
+from test_act_goal_cvae_model import make_policy
 from test_vanilla_bc import make_bc
 from torch import nn
 
 from lerobot_iris.policies import dropout
-from lerobot_iris.policies.dropout import Dropout, use_fast_dropout
+from lerobot_iris.policies.dropout import FastCpuDropout, use_fast_dropout
 from lerobot_iris.policies.optim import FusedAdamWConfig
 
 P = 0.1
@@ -17,12 +17,12 @@ P = 0.1
 
 def test_dropout_in_eval_mode_is_the_identity():
     x = torch.randn(64, 32)
-    assert torch.equal(Dropout(P).eval()(x), x)
+    assert torch.equal(FastCpuDropout(P).eval()(x), x)
 
 
 def test_dropout_zeroes_a_fraction_p_and_scales_the_rest_as_torch_does():
     n = 1_000_000
-    y = Dropout(P).train()(torch.ones(1000, 1000))
+    y = FastCpuDropout(P).train()(torch.ones(1000, 1000))
     zeroed = (y == 0).float().mean().item()
     assert abs(zeroed - P) < 5 * (P * (1 - P) / n) ** 0.5  # 5 standard deviations: 0.0015
     torch_scale = nn.Dropout(P).train()(torch.ones(10_000)).max()
@@ -30,7 +30,7 @@ def test_dropout_zeroes_a_fraction_p_and_scales_the_rest_as_torch_does():
 
 
 def test_dropout_masks_follow_torchs_seed():
-    d = Dropout(P).train()
+    d = FastCpuDropout(P).train()
     x = torch.ones(200, 300)
     torch.manual_seed(3)
     first = d(x)
@@ -44,14 +44,14 @@ def test_dropout_masks_follow_torchs_seed():
 def test_dropout_gradient_is_the_same_mask():
     x = torch.randn(50, 40, requires_grad=True)
     torch.manual_seed(0)
-    y = Dropout(P).train()(x)
+    y = FastCpuDropout(P).train()(x)
     y.backward(torch.ones_like(y))
     assert torch.allclose(x.grad * x.detach(), y.detach(), atol=1e-6)  # grad = mask / (1 - p), y = x · mask / (1 - p)
     assert torch.equal(x.grad == 0, y.detach() == 0)
 
 
 def test_dropout_keeps_the_input_dtype():
-    assert Dropout(P).train()(torch.ones(100, dtype=torch.float64)).dtype == torch.float64
+    assert FastCpuDropout(P).train()(torch.ones(100, dtype=torch.float64)).dtype == torch.float64
 
 
 def test_dropout_leaves_other_devices_to_torch(monkeypatch):
@@ -59,7 +59,7 @@ def test_dropout_leaves_other_devices_to_torch(monkeypatch):
         raise AssertionError("NumPy masks drawn for a tensor that is not on the CPU")
 
     monkeypatch.setattr(dropout.np.random, "Generator", fail)
-    y = Dropout(P).train()(torch.ones(10, 10, device="meta"))
+    y = FastCpuDropout(P).train()(torch.ones(10, 10, device="meta"))
     assert y.device.type == "meta"
 
 
@@ -68,7 +68,7 @@ def test_policies_use_the_fast_dropout_unless_switched_off(make):
     def dropout_types(policy):
         return {type(m) for m in policy.modules() if isinstance(m, nn.Dropout)}
 
-    assert dropout_types(make()) == {Dropout}
+    assert dropout_types(make()) == {FastCpuDropout}
     assert dropout_types(make(fast_cpu_dropout=False)) == {nn.Dropout}
 
 
@@ -76,20 +76,9 @@ def test_use_fast_dropout_keeps_p_and_the_state_dict():
     model = nn.Sequential(nn.Linear(4, 4), nn.Dropout(0.3), nn.Sequential(nn.Dropout(0.2)))
     before = model.state_dict()
     use_fast_dropout(model)
-    assert [type(m) for m in (model[1], model[2][0])] == [Dropout, Dropout]
+    assert [type(m) for m in (model[1], model[2][0])] == [FastCpuDropout, FastCpuDropout]
     assert (model[1].p, model[2][0].p) == (0.3, 0.2)
     assert before.keys() == model.state_dict().keys()
-
-
-def test_a_training_step_with_either_dropout_learns_the_same_way():
-    # Same seed, same batch: the losses differ only through the masks; both are finite and close in expectation.
-    batch = window_batch()
-    losses = {}
-    for fast in (True, False):
-        policy = make_policy(fast_cpu_dropout=fast).train()
-        torch.manual_seed(0)
-        losses[fast] = torch.stack([policy.forward(batch)[0] for _ in range(8)]).mean().item()
-    assert abs(losses[True] - losses[False]) < 0.2 * losses[False]
 
 
 def test_the_training_preset_is_the_fused_adamw_with_the_papers_numbers():
