@@ -145,11 +145,12 @@ def bench_training(size: int, batch_size: int, steps: int, device: str) -> dict:
         "torch_update": make_policy(size, device, cache=True, fast_cpu_dropout=False, optimizer_fused=False),
     }
     # Warm the caches on every frame once (the first epoch), as lerobot-train would after one pass over the data.
+    warm_batches = train_batches(max(1, 4 * n_frames // batch_size), batch_size, size, n_frames, device)
     for name in ("cached", "torch_update"):
         warm = policies[name]
         warm.eval()
         t0 = time.perf_counter()
-        for b in train_batches(max(1, 4 * n_frames // batch_size), batch_size, size, n_frames, device):
+        for b in warm_batches:
             warm._window_inputs(b, use_cache=True)
         results.setdefault("cache_fill_s", time.perf_counter() - t0)  # the first's (both fill the same frames)
         results.setdefault("cache_entries", len(warm._feature_cache))
